@@ -9,7 +9,8 @@ constraint violation counts g1..g4. Every choice the paper leaves open is made a
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,9 +30,6 @@ F1, F2, F3, F4, G1, G2, G3, G4 = range(8)
 N_CRITERIA = 8
 
 #: Floor on d^4 in eq. (5), so that a point exactly on a radar scores a huge but finite risk.
-#: Slack of the single-precision distance filter, relative to the squared coordinates: float32
-#: rounds each of the 7 products and sums to ~1e-7 of them; 1e-5 leaves a wide margin.
-_FILTER_SLACK = 1e-5
 _MIN_D4 = 1e-24
 #: V of §II.C: paths with f2 / min f2 >= V are discarded in the final selection.
 SELECTION_V = 1.05
@@ -41,17 +39,18 @@ class Threats:
     """Missiles and radars, arranged to score batches of points (eqs. 3-6).
 
     Threats are kept by site: a missile and a radar with the same centre and shape (as in the
-    paper's scenarios) share one site and one distance computation. Each row of a batch (e.g.
-    the candidates for one waypoint) is scored only against the sites whose zones reach the
-    row's bounding box, in horizontal coordinates along and across ``axis`` (a point inside a
-    ball or a cylinder has each horizontal coordinate within R of the centre's). Then matrix
-    products give the squared distances, d^2 = [p, p^2, 1] @ [-2 c_w; (1, 1, w); |c|_w^2] with
-    w = 1 for balls and 0 for cylinders (horizontal distance), and only the few pairs inside a
-    zone are scored further."""
+    paper's scenarios) share one site and one distance computation. A grid of square cells over
+    the zones' horizontal extent lists, for each cell, the sites whose zone reaches it (a point
+    inside a ball or a cylinder is within R of its centre horizontally), so each point is scored
+    only against the few sites listed for its cell, with exact float64 distances, and each point
+    scores the same whatever batch it comes in."""
+
+    #: cells per largest zone radius, and a cap on the number of cells
+    CELLS_PER_REACH = 4
+    MAX_CELLS = 1 << 18
 
     def __init__(self, centre: FloatArray, radius: FloatArray, vertical_weight: FloatArray,
-                 numerator: FloatArray, offset: FloatArray, is_radar: NDArray[np.bool_],
-                 axis: FloatArray) -> None:
+                 numerator: FloatArray, offset: FloatArray, is_radar: NDArray[np.bool_]) -> None:
         # site of each threat: a radar joins the first unpaired missile of identical zone centre
         free_missile: dict[tuple[float, ...], list[int]] = {}
         site_of = np.empty(len(radius), dtype=np.int64)
@@ -67,89 +66,100 @@ class Threats:
                 free_missile.setdefault(key, []).append(len(sites) - 1)
         n_sites = len(sites)
         table = np.array(sites, dtype=np.float64).reshape(n_sites, 4)
-        c, w = table[:, :3], table[:, 3]
         self.count = n_sites
-        self.centre, self.weight = c, w
-        # the filter works in single precision about the sites' centroid: (S, 7) rows with
-        # d^2 = [x, y, z, x^2, y^2, z^2, 1] @ table[s] for x, y, z relative to the centroid
-        self.pivot = c.mean(axis=0) if n_sites else np.zeros(3)
-        q = c - self.pivot
-        self.table = np.column_stack([
-            -2.0 * q[:, 0], -2.0 * q[:, 1], -2.0 * w * q[:, 2], np.ones(n_sites),
-            np.ones(n_sites), w, q[:, 0] ** 2 + q[:, 1] ** 2 + w * q[:, 2] ** 2,
-        ]).reshape(n_sites, 7).astype(np.float32)
-        self.table_scale = float((q * q).sum(axis=1).max()) if n_sites else 0.0
+        self.x, self.y, self.z, self.weight = (table[:, k].copy() for k in range(4))
         # per site, column 0 the missile (eq. 4), column 1 the radar (eq. 5); -1: none
-        self.radius2 = np.full((n_sites, 2), -1.0)
-        self.numerator = np.zeros((n_sites, 2))
-        self.offset = np.ones((n_sites, 2))
+        radius2 = np.full((n_sites, 2), -1.0)
+        numerators = np.zeros((n_sites, 2))
+        offsets = np.ones((n_sites, 2))
         column = is_radar.astype(np.int64)
-        self.radius2[site_of, column] = radius**2
-        self.numerator[site_of, column] = numerator
-        self.offset[site_of, column] = offset
-        self.reach = np.sqrt(np.maximum(self.radius2.max(axis=1), 0.0))
+        radius2[site_of, column] = radius**2
+        numerators[site_of, column] = numerator
+        offsets[site_of, column] = offset
+        self.reach2 = radius2.max(axis=1)
         #: per site: r^2, numerator and offset of the missile, then of the radar
-        self.params = np.column_stack([self.radius2[:, 0], self.numerator[:, 0], self.offset[:, 0],
-                                       self.radius2[:, 1], self.numerator[:, 1], self.offset[:, 1]])
-        along = axis / np.linalg.norm(axis)
-        self.along = along
-        self.across = np.array([-along[1], along[0]])
-        s_c, t_c = c[:, :2] @ self.along, c[:, :2] @ self.across
-        # a site is near a box [s_lo, s_hi] x [t_lo, t_hi] when these four hold
-        self.s_plus, self.s_minus = s_c + self.reach, s_c - self.reach
-        self.t_plus, self.t_minus = t_c + self.reach, t_c - self.reach
+        self.params = np.column_stack([radius2[:, 0], numerators[:, 0], offsets[:, 0],
+                                       radius2[:, 1], numerators[:, 1], offsets[:, 1]])
+        self._build_grid()
+
+    def _build_grid(self) -> None:
+        """The cell lists in CSR form: cell c lists ``cell_sites[cell_first[c]:][:cell_count[c]]``
+        in ascending order, for cells c = row * n_x + col of ``grid_shape`` (n_y, n_x); cell
+        (row, col) covers x from origin_x + (col - 1) size, and the outer ring lists none."""
+        reach = np.sqrt(np.maximum(self.reach2, 0.0))
+        if self.count == 0 or not np.any(reach > 0):
+            self.origin, self.cell_size, self.grid_shape = np.zeros(2), 1.0, (1, 1)
+            self.cell_sites = np.zeros(0, dtype=np.intp)
+            self.cell_count = np.zeros(1, dtype=np.intp)
+            self.cell_first = np.zeros(1, dtype=np.intp)
+            return
+        xy = np.column_stack([self.x, self.y])
+        lo = (xy - reach[:, None]).min(axis=0)
+        span = (xy + reach[:, None]).max(axis=0) - lo
+        size = max(float(reach.max()) / self.CELLS_PER_REACH,
+                   math.sqrt(float(span[0] * span[1]) / self.MAX_CELLS),
+                   float(span.max()) / math.sqrt(self.MAX_CELLS), 1e-9)
+        n_x, n_y = (np.ceil(span / size).astype(np.int64) + 1).tolist()
+        self.origin, self.cell_size = lo, size
+        # site s reaches cell (r, c) when its centre is within its reach of the cell's square,
+        # grown by a hair so that a point the floor puts in a neighbouring cell is still covered;
+        # each site is tested against the window of cells around it
+        margin = 1e-9 * (size + float(np.abs(lo).max()))
+        first = np.floor((xy - reach[:, None] - lo) / size).astype(np.int64) - 1  # (S, 2)
+        steps = np.arange(int(np.ceil(2.0 * float(reach.max()) / size)) + 3)
+        c_idx = np.clip(first[:, 0, None, None] + steps[None, None, :], 0, n_x - 1)  # (S, 1, w)
+        r_idx = np.clip(first[:, 1, None, None] + steps[None, :, None], 0, n_y - 1)  # (S, w, 1)
+        cell_x, cell_y = lo[0] + size * c_idx, lo[1] + size * r_idx
+        sx, sy = self.x[:, None, None], self.y[:, None, None]
+        dx = np.maximum(np.maximum(cell_x - margin - sx, sx - (cell_x + size + margin)), 0.0)
+        dy = np.maximum(np.maximum(cell_y - margin - sy, sy - (cell_y + size + margin)), 0.0)
+        hit = dx * dx + dy * dy <= (reach * reach)[:, None, None] * (1 + 1e-12)  # (S, w, w)
+        # (row + 1, col + 1) in the grid with its empty outer ring; a window clipped at the edge
+        # repeats cells, so each (cell, site) pair is kept once, sorted by cell then site
+        cells = ((np.broadcast_to(r_idx, hit.shape)[hit] + 1) * (n_x + 2)
+                 + np.broadcast_to(c_idx, hit.shape)[hit] + 1)
+        pairs = np.unique(cells * self.count + np.nonzero(hit)[0])
+        cell_of, self.cell_sites = np.divmod(pairs, self.count)
+        self.grid_shape = (n_y + 2, n_x + 2)
+        self.cell_count = np.bincount(cell_of, minlength=self.grid_shape[0] * self.grid_shape[1])
+        self.cell_first = np.cumsum(self.cell_count) - self.cell_count
 
     def risk(self, points: FloatArray) -> FloatArray:
         """PK (eq. 4) summed over missiles and RD (eq. 5) summed over radars, and over the
-        last-but-one axis: ``points`` (g, n, N_d, 3) -> (g, n, 2), e.g. per segment over its
+        last-but-one axis: ``points`` (..., N_d, 3) -> (..., 2), e.g. per segment over its
         dividing points."""
-        n_g, n, nd, _ = points.shape
-        if self.count == 0:
-            return np.zeros((n_g, n, 2))
-        m = n * nd
-        pts = points.reshape(n_g, m, 3)
-        x, y = pts[..., 0], pts[..., 1]
-        s_p = x * self.along[0] + y * self.along[1]  # (g, m)
-        t_p = x * self.across[0] + y * self.across[1]
-        near = ((self.s_plus >= s_p.min(axis=1)[:, None])
-                & (self.s_minus <= s_p.max(axis=1)[:, None])
-                & (self.t_plus >= t_p.min(axis=1)[:, None])
-                & (self.t_minus <= t_p.max(axis=1)[:, None]))  # (g, S)
-        counts = near.sum(axis=1)
-        width = int(counts.max())
-        if width == 0:
-            return np.zeros((n_g, n, 2))
-        # each row's near sites first, in ascending order; the rest are masked out below
-        chosen = np.argsort(~near, axis=1, kind="stable")[:, :width]  # (g, W)
-        aug = np.empty((n_g, m, 7), dtype=np.float32)
-        aug[..., :3] = pts - self.pivot
-        np.multiply(aug[..., :3], aug[..., :3], out=aug[..., 3:6])
-        aug[..., 6] = 1.0
-        d2 = aug @ self.table[chosen].transpose(0, 2, 1)  # (g, m, W)
-        # the product is only a filter, in single precision and rounded differently for each
-        # batch shape: its slack covers the rounding, and the pairs it lets through get their
-        # exact squared distance, so a point scores the same in any batch
-        scale = 3.0 * float(aug[..., 3:6].max()) + self.table_scale
-        slack = _FILTER_SLACK * (scale + 1.0)
-        limit = np.where(np.arange(width) < counts[:, None], self.reach[chosen] ** 2 + slack,
-                         -1.0).astype(np.float32)
-        flat = np.flatnonzero(d2 <= limit[:, None, :])
-        row, slot_k = np.divmod(flat, width)  # row = g * m + point
-        k = chosen[row // m, slot_k]
-        diff = np.take(pts.reshape(-1, 3), row, axis=0) - np.take(self.centre, k, axis=0)
-        d2_in = diff[:, 0] * diff[:, 0] + diff[:, 1] * diff[:, 1] + self.weight[k] * (
-            diff[:, 2] * diff[:, 2])
+        lead, nd = points.shape[:-2], points.shape[-2]
+        size = math.prod(lead)
+        if self.count == 0 or size == 0:
+            return np.zeros((*lead, 2))
+        pts = points.reshape(-1, 3)
+        x, y = pts[:, 0], pts[:, 1]
+        n_y, n_x = self.grid_shape
+        col = np.clip(np.floor((x - self.origin[0]) / self.cell_size) + 1, 0, n_x - 1)
+        row = np.clip(np.floor((y - self.origin[1]) / self.cell_size) + 1, 0, n_y - 1)
+        cell = row.astype(np.intp) * n_x + col.astype(np.intp)
+        # the (point, site) pairs of each point's cell, point by point, sites ascending
+        count = np.take(self.cell_count, cell)
+        point = np.repeat(np.arange(len(cell)), count)
+        ends = np.cumsum(count)
+        shift = np.take(self.cell_first, cell) - (ends - count)
+        k = np.take(self.cell_sites, np.arange(int(ends[-1])) + np.take(shift, point))
+        dx = np.take(x, point) - np.take(self.x, k)
+        dy = np.take(y, point) - np.take(self.y, k)
+        h2 = dx * dx + dy * dy
+        inside = np.flatnonzero(h2 <= np.take(self.reach2, k))
+        k, point = np.take(k, inside), np.take(point, inside)
+        dz = np.take(pts[:, 2], point) - np.take(self.z, k)
+        d2 = np.take(h2, inside) + np.take(self.weight, k) * (dz * dz)  # 3-D or horizontal
         p = np.take(self.params, k, axis=0)  # (pairs, 6)
-        d4 = np.maximum(d2_in * d2_in, _MIN_D4)
-        kill = np.where(d2_in <= p[:, 0], p[:, 1] / (p[:, 2] + d4), 0.0)  # eq. (4)
-        radar = np.where(d2_in <= p[:, 3], p[:, 4] / (p[:, 5] + d4), 0.0)  # eq. (5)
-        segment = row // nd
-        size = n_g * n
-        summed: FloatArray = np.stack([
-            np.bincount(segment, weights=kill, minlength=size).astype(np.float64),
-            np.bincount(segment, weights=radar, minlength=size).astype(np.float64),
-        ], axis=-1).reshape(n_g, n, 2)
-        return summed
+        d4 = np.maximum(d2 * d2, _MIN_D4)
+        kill = np.where(d2 <= p[:, 0], p[:, 1] / (p[:, 2] + d4), 0.0)  # eq. (4)
+        radar = np.where(d2 <= p[:, 3], p[:, 4] / (p[:, 5] + d4), 0.0)  # eq. (5)
+        segment = point // nd
+        summed = np.empty((size, 2))
+        summed[:, 0] = np.bincount(segment, weights=kill, minlength=size)
+        summed[:, 1] = np.bincount(segment, weights=radar, minlength=size)
+        return summed.reshape(*lead, 2)
 
 
 @dataclass(frozen=True, eq=False)
@@ -185,7 +195,6 @@ class Problem:
     goal_heading: FloatArray | None = None
     start_tolerance: float = 0.0
     goal_tolerance: float = 0.0
-    threats: Threats = field(init=False, repr=False)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, *, n_dividing: int | None = None) -> Problem:
@@ -222,21 +231,21 @@ class Problem:
             n_dividing=scenario.planner.dividing_points if n_dividing is None else n_dividing,
         )
 
-    def __post_init__(self) -> None:
+    @cached_property
+    def threats(self) -> Threats:
+        """The threats arranged for scoring (built once; legs share their parent's)."""
         every = np.arange(len(self.threat_radius))
-        axis = self.goal[:2] - self.start[:2]
-        threats = Threats(self.threat_centre, self.threat_radius, self.threat_vertical_weight,
-                          self.threat_numerator, self.threat_offset,
-                          every >= self.n_missiles,
-                          axis if np.any(axis != 0) else np.array([1.0, 0.0]))
-        object.__setattr__(self, "threats", threats)
+        return Threats(self.threat_centre, self.threat_radius, self.threat_vertical_weight,
+                       self.threat_numerator, self.threat_offset, every >= self.n_missiles)
 
     def leg(self, start: FloatArray, goal: FloatArray) -> Problem:
         """The same problem between other end points (one leg of a path with fixed points)."""
-        return replace(self, start=np.asarray(start, dtype=np.float64),
-                       goal=np.asarray(goal, dtype=np.float64), terrain_exempt=(),
-                       start_heading=None, goal_heading=None, start_tolerance=0.0,
-                       goal_tolerance=0.0)
+        leg = replace(self, start=np.asarray(start, dtype=np.float64),
+                      goal=np.asarray(goal, dtype=np.float64), terrain_exempt=(),
+                      start_heading=None, goal_heading=None, start_tolerance=0.0,
+                      goal_tolerance=0.0)
+        leg.__dict__["threats"] = self.threats  # the same threats: share their cell lists
+        return leg
 
     def ground(self, points: FloatArray) -> FloatArray:
         """map(x, y) under each point, (..., 3) -> (...)."""

@@ -527,8 +527,8 @@ class Route:
         return sum(self.legs) - (len(self.legs) - 1)
 
     def leg_problems(self) -> list[Problem]:
-        """Each leg's problem, as it is planned: its own end points (and so its own threat
-        culling axis), its search region, and the headings of the fixed points at its ends.
+        """Each leg's problem, as it is planned: its own end points, its search region, and the
+        headings of the fixed points at its ends.
 
         A leg into a crowded goal is planned backwards, from the goal (the mirror image of a
         crowded start, so that the waypoints near the obstacle evolve first): its problem runs

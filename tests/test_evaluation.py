@@ -211,3 +211,60 @@ def test_metrics_are_named_as_the_result_format_names_them() -> None:
     named = metrics_dict(np.array(row((1.5, 0.0, 2.0, 0.25), (1, 2, 3, 4))))
     assert list(named) == list(COLUMNS)
     assert named["turn_violations"] == 1 and isinstance(named["map_violations"], int)
+
+
+def direct_risk(problem: Problem, points: np.ndarray) -> np.ndarray:
+    """Eqs. (4) and (5) summed pair by pair in a plain loop: every point of a segment, every
+    threat, in order, skipping the pairs outside the zone (they add 0)."""
+    th = problem.threats
+    out = np.zeros((len(points), 2))
+    for s, segment in enumerate(points):
+        for x, y, z in segment:
+            for k in range(th.count):
+                dx, dy, dz = x - th.x[k], y - th.y[k], z - th.z[k]
+                d2 = dx * dx + dy * dy + th.weight[k] * (dz * dz)
+                r2_kill, num_kill, off_kill, r2_radar, num_radar, off_radar = th.params[k]
+                d4 = max(d2 * d2, 1e-24)
+                if d2 <= r2_kill:
+                    out[s, 0] += num_kill / (off_kill + d4)
+                if d2 <= r2_radar:
+                    out[s, 1] += num_radar / (off_radar + d4)
+    return out
+
+
+def mixed_threats_problem() -> Problem:
+    rng = np.random.default_rng(5)
+    sites = rng.uniform(1.0, 9.0, size=(40, 2)).round(3).tolist()
+    doc = {
+        "bounds": {"x": [0, 10], "y": [0, 10], "z": [0, 1.5]},
+        "start": [0.5, 0.5], "goal": [9.6, 9.6],
+        "missiles": [{"at": s, "radius": 0.2 + 0.01 * i,
+                      "shape": "cylinder" if i % 3 == 0 else "ball"} for i, s in enumerate(sites)],
+        "radars": [{"at": s, "radius": 0.75, "intensity": 0.25}
+                   for s in sites[::2]] + [{"at": [5.0, 5.0, 0.3], "radius": 1.1}],
+    }
+    return Problem.from_scenario(Scenario.from_dict(doc))
+
+
+def test_threat_risk_equals_the_plain_sum_over_every_threat_on_and_off_the_map() -> None:
+    problem = mixed_threats_problem()
+    rng = np.random.default_rng(6)
+    points = np.column_stack([rng.uniform(-3.0, 13.0, (600, 2)), rng.uniform(0.0, 1.5, 600)])
+    # and points on the cells' edges
+    size, origin = problem.threats.cell_size, problem.threats.origin
+    edges = np.column_stack([origin[0] + size * rng.integers(0, 40, 60),
+                             origin[1] + size * rng.integers(0, 40, 60), np.full(60, 0.4)])
+    segments = np.vstack([points, edges]).reshape(-1, 6, 3)
+    risk = problem.threats.risk(segments)
+    assert np.array_equal(risk, direct_risk(problem, segments))
+    assert np.count_nonzero(risk[:, 0]) > 10 and np.count_nonzero(risk[:, 1]) > 10
+
+
+def test_a_segment_scores_the_same_risk_in_any_batch() -> None:
+    problem = mixed_threats_problem()
+    rng = np.random.default_rng(7)
+    segments = np.column_stack([rng.uniform(0, 10, (240, 2)), rng.uniform(0, 1, 240)]).reshape(
+        4, 10, 6, 3)
+    together = problem.threats.risk(segments)
+    alone = np.array([[problem.threats.risk(seg[None])[0] for seg in row] for row in segments])
+    assert np.array_equal(together, alone)
