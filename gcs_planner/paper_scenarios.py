@@ -15,17 +15,21 @@ PAPER_WAYPOINTS = {7: 7, 15: 10, 30: 12, 60: 15, 120: 20}
 DRAW_SEED_BASE = 2016
 
 
-def threat_sites(n_missiles: int) -> list[list[float]]:
-    """``n_missiles`` points drawn uniformly in [1, 9]^2, rounded to 1e-4 units."""
-    rng = np.random.default_rng(DRAW_SEED_BASE + n_missiles)
+def threat_sites(n_missiles: int, draw_seed: int | None = None) -> list[list[float]]:
+    """``n_missiles`` points drawn uniformly in [1, 9]^2, rounded to 1e-4 units, from
+    ``draw_seed`` (default: the committed scenarios' ``DRAW_SEED_BASE + n_missiles``)."""
+    seed = DRAW_SEED_BASE + n_missiles if draw_seed is None else draw_seed
+    rng = np.random.default_rng(seed)
     sites = np.round(rng.uniform(1.0, 9.0, size=(n_missiles, 2)), 4)
     return [[float(x), float(y)] for x, y in sites]
 
 
-def paper_scenario(n_missiles: int, *, shape: str = "ball") -> dict[str, Any]:
+def paper_scenario(n_missiles: int, *, shape: str = "ball",
+                   draw_seed: int | None = None) -> dict[str, Any]:
     """The scenario document with ``n_missiles`` missiles, each with a radar at the same place on
-    the terrain, N_w from §IV.B, N_d = 6, N_p = 10, 100 generations."""
-    sites = threat_sites(n_missiles)
+    the terrain, N_w from §IV.B, N_d = 6, N_p = 10, 100 generations; ``draw_seed`` as in
+    :func:`threat_sites` (another seed gives another draw of the same kind)."""
+    sites = threat_sites(n_missiles, draw_seed)
     prefix = "paper" if shape == "ball" else "flank"
     return {
         "version": 1,
