@@ -7,7 +7,7 @@ counts the runs whose returned path meets them: it can be lower, because §II.C'
 prefers a shorter safe path whatever its RRD and FA (docs/planner.md).
 
     python bench/plan_quality.py [--runs 25] [--scenarios paper-7 ... flank-120]
-        [--algorithm separate-jade] [--markdown]
+        [--algorithm separate-jade] [--max-turn-deg DEG] [--markdown]
 
 Seeds 1..runs; N_p, generations and N_d as in the scenario files (10, 100, 6).
 """
@@ -40,13 +40,17 @@ def paper_new6() -> dict[int, dict[str, str]]:
 RunRow = tuple[str, int, bool, dict[str, int | None], float]
 
 
-def one_run(job: tuple[str, int, str | None]) -> RunRow:
+def one_run(job: tuple[str, int, str | None, float | None]) -> RunRow:
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    from gcs_planner import load_scenario, plan
+    from gcs_planner import Scenario, load_scenario, plan
 
-    name, seed, algorithm = job
+    name, seed, algorithm, max_turn_deg = job
     scenario = load_scenario(ROOT / "scenarios" / f"{name}.json").with_planner(
         seed=seed, algorithm=algorithm)
+    if max_turn_deg is not None:
+        doc = scenario.model_dump(mode="json")
+        doc["limits"]["max_turn_deg"] = max_turn_deg
+        scenario = Scenario.from_dict(doc)
     result = plan(scenario)
     return name, seed, result.success, result.convergence, result.elapsed_s
 
@@ -61,10 +65,12 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=25)
     parser.add_argument("--scenarios", nargs="*", default=SCENARIOS)
     parser.add_argument("--algorithm", default=None, help="override planner.algorithm")
+    parser.add_argument("--max-turn-deg", type=float, default=None,
+                        help="override limits.max_turn_deg (the paper does not state its limit)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--markdown", action="store_true", help="print a Markdown table")
     args = parser.parse_args()
-    jobs = [(name, seed, args.algorithm) for name in args.scenarios
+    jobs = [(name, seed, args.algorithm, args.max_turn_deg) for name in args.scenarios
             for seed in range(1, args.runs + 1)]
     with ProcessPoolExecutor(args.workers) as pool:
         results = list(pool.map(one_run, jobs, chunksize=4))
