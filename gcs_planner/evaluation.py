@@ -385,16 +385,23 @@ def evaluate_waypoints(problem: Problem, previous: FloatArray, candidates: Float
     return out
 
 
-#: bit masks of the priority levels of §III.B over the 8 criteria: g1-g4, (f1, f2), (f3, f4)
-_CONSTRAINT_BITS = sum(1 << k for k in (G1, G2, G3, G4))
-_PRIMARY_BITS = (1 << F1) | (1 << F2)
-_SECONDARY_BITS = (1 << F3) | (1 << F4)
+def _level_mask(columns: tuple[int, ...]) -> np.uint64:
+    """The 8 criteria of a row of booleans read as one 64-bit word (byte k = column k): the
+    word that keeps the bytes of ``columns``."""
+    mask: np.uint64 = np.isin(np.arange(N_CRITERIA), columns).view(np.uint64)[0]
+    return mask
 
 
-def _bits(mask: BoolArray) -> NDArray[np.uint8]:
-    """Pack the 8 criteria of each row into one byte, bit k = column k."""
-    packed: NDArray[np.uint8] = np.packbits(mask, axis=-1, bitorder="little")[..., 0]
-    return packed
+#: the priority levels of §III.B over the 8 criteria: g1-g4, (f1, f2), (f3, f4)
+_CONSTRAINT_MASK = _level_mask((G1, G2, G3, G4))
+_PRIMARY_MASK = _level_mask((F1, F2))
+_SECONDARY_MASK = _level_mask((F3, F4))
+
+
+def _words(mask: BoolArray) -> NDArray[np.uint64]:
+    """Each row of 8 booleans as one 64-bit word, (..., 8) -> (...)."""
+    words: NDArray[np.uint64] = np.ascontiguousarray(mask).view(np.uint64)[..., 0]
+    return words
 
 
 def waypoint_dominates(a: FloatArray, b: FloatArray) -> BoolArray:
@@ -402,19 +409,21 @@ def waypoint_dominates(a: FloatArray, b: FloatArray) -> BoolArray:
     (...). a dominates b when both are feasible and a Pareto-dominates b on (f1, f2), or neither
     does and a Pareto-dominates b on (f3, f4); when a is feasible and b is not; or when both are
     infeasible and a Pareto-dominates b on (g1, g2, g3, g4)."""
-    better, worse = _bits(a < b), _bits(a > b)
-    violating_a, violating_b = _bits(a > 0), _bits(b > 0)
-    a_ok = (violating_a & _CONSTRAINT_BITS) == 0
-    b_ok = (violating_b & _CONSTRAINT_BITS) == 0
+    if a.shape != b.shape:
+        a, b = np.broadcast_arrays(a, b)
+    better, worse = _words(a < b), _words(a > b)
+    a_ok = (_words(a > 0) & _CONSTRAINT_MASK) == 0
+    b_ok = (_words(b > 0) & _CONSTRAINT_MASK) == 0
 
-    def pareto(first: NDArray[np.uint8], second: NDArray[np.uint8], level: int) -> BoolArray:
+    def pareto(first: NDArray[np.uint64], second: NDArray[np.uint64],
+               level: np.uint64) -> BoolArray:
         out: BoolArray = ((second & level) == 0) & ((first & level) != 0)
         return out
 
-    primary_ab = pareto(better, worse, _PRIMARY_BITS)
-    primary_ba = pareto(worse, better, _PRIMARY_BITS)
-    secondary_ab = pareto(better, worse, _SECONDARY_BITS)
-    constraint_ab = pareto(better, worse, _CONSTRAINT_BITS)
+    primary_ab = pareto(better, worse, _PRIMARY_MASK)
+    primary_ba = pareto(worse, better, _PRIMARY_MASK)
+    secondary_ab = pareto(better, worse, _SECONDARY_MASK)
+    constraint_ab = pareto(better, worse, _CONSTRAINT_MASK)
     result: BoolArray = (
         (a_ok & b_ok & (primary_ab | (~primary_ba & secondary_ab)))
         | (a_ok & ~b_ok)

@@ -47,12 +47,17 @@ class Shekel:
         self._weights = np.full(len(self.c), self.scale)
 
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        xa, ya = np.broadcast_arrays(np.asarray(x, dtype=np.float64),
-                                     np.asarray(y, dtype=np.float64))
-        xs = xa - self._centre[0]
-        ys = ya - self._centre[1]
-        aug = np.stack([xs, ys, xs * xs + ys * ys, np.ones_like(xs)], axis=-1)
-        result: FloatArray = np.reciprocal(aug @ self._table) @ self._weights
+        xa, ya = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+        if xa.shape != ya.shape:
+            xa, ya = np.broadcast_arrays(xa, ya)
+        aug = np.empty((*xa.shape, 4))
+        xs = np.subtract(xa, self._centre[0], out=aug[..., 0])
+        ys = np.subtract(ya, self._centre[1], out=aug[..., 1])
+        np.add(xs * xs, ys * ys, out=aug[..., 2])
+        aug[..., 3] = 1.0
+        inverse = aug @ self._table
+        np.reciprocal(inverse, out=inverse)
+        result: FloatArray = inverse @ self._weights
         return result
 
     height_clamped = height
