@@ -120,3 +120,13 @@ def test_the_flank_scenarios_are_the_paper_draws_with_cylinders(missiles: int) -
     paper = load_scenario(f"scenarios/paper-{missiles}.json")
     assert [m.at for m in flank.missiles] == [m.at for m in paper.missiles]
     assert {m.shape for m in flank.missiles} == {r.shape for r in flank.radars} == {"cylinder"}
+
+
+def test_another_draw_seed_gives_another_draw_of_the_same_kind() -> None:
+    committed = paper_scenario(120)
+    assert paper_scenario(120, draw_seed=2016 + 120) == committed
+    other = paper_scenario(120, draw_seed=7)
+    sites = [m["at"] for m in other["missiles"]]
+    assert sites != [m["at"] for m in committed["missiles"]]
+    assert sites == [r["at"] for r in other["radars"]] and len(sites) == 120
+    assert all(1 <= x <= 9 and 1 <= y <= 9 for x, y in sites)
