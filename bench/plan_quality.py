@@ -55,6 +55,15 @@ def one_run(job: tuple[str, int, str | None, float | None]) -> RunRow:
     return name, seed, result.success, result.convergence, result.elapsed_s
 
 
+def wilson(hits: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a success rate hits / n, in percent: with 25 runs a
+    rate is known to about +-15 points, so compare rates with it."""
+    p = hits / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * ((p * (1 - p) / n + z * z / (4 * n * n)) ** 0.5) / (1 + z * z / n)
+    return 100 * (centre - half), 100 * (centre + half)
+
+
 def mean_of(values: list[int | None]) -> str:
     hits = [v for v in values if v is not None]
     return f"{statistics.mean(hits):.2f}" if hits else "N/A"
@@ -76,8 +85,8 @@ def main() -> int:
         results = list(pool.map(one_run, jobs, chunksize=4))
     paper = paper_new6()
     sep = " | " if args.markdown else "  "
-    header = ["scenario", "SR", "SR_f", "G_c", "G_s", "G_t", "median s", "paper New_6 SR", "G_c",
-              "G_s", "G_t"]
+    header = ["scenario", "SR", "SR 95 % CI", "SR_f", "G_c", "G_s", "G_t", "median s",
+              "paper New_6 SR", "G_c", "G_s", "G_t"]
     print(sep.join(header).join(["| ", " |"]) if args.markdown else sep.join(header))
     if args.markdown:
         print("|" + "---|" * len(header))
@@ -88,8 +97,9 @@ def main() -> int:
         reached = sum(g is not None for g in conv["all"])
         n = int(name.split("-")[1]) if name.startswith("paper-") else None
         ref = paper.get(n) if n is not None else None
+        low, high = wilson(reached, len(mine))
         cells = [name, f"{reached}/{len(mine)} ({100 * reached / len(mine):.0f} %)",
-                 f"{ok}/{len(mine)} ({100 * ok / len(mine):.0f} %)",
+                 f"{low:.0f}-{high:.0f} %", f"{ok}/{len(mine)} ({100 * ok / len(mine):.0f} %)",
                  mean_of(conv["constraints"]), mean_of(conv["primary"]), mean_of(conv["all"]),
                  f"{statistics.median(r[4] for r in mine):.3f}"]
         cells += ([f"{ref['SR_pct']} %", ref["Gc"], ref["Gs"], ref["Gt"]] if ref else
