@@ -2,9 +2,10 @@
 paper's New_6 figures (Tables IV-VIII) where the scenario is one of the paper's.
 
 SR counts the runs whose kept path met every preference of Table III at some generation (G_t
-set): the paper's count, consistent with its tables (G_t is N/A exactly where SR is 0). SR_f
-counts the runs whose returned path meets them: it can be lower, because §II.C's rule later
-prefers a shorter safe path whatever its RRD and FA (docs/planner.md).
+set): the paper's count, consistent with its tables (G_t is N/A exactly where SR is 0), with its
+95 % Wilson interval. SR_f counts the runs whose returned path meets them: it can be lower,
+because §II.C's rule later prefers a shorter safe path whatever its RRD and FA
+(docs/planner.md). The failed runs are split by the first level their kept path never met.
 
     python bench/plan_quality.py [--runs 25] [--scenarios paper-7 ... flank-120]
         [--algorithm separate-jade] [--max-turn-deg DEG] [--markdown]
@@ -64,6 +65,13 @@ def wilson(hits: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return 100 * (centre - half), 100 * (centre + half)
 
 
+def failures(conv: dict[str, list[int | None]]) -> str:
+    """Runs whose kept path never met the constraints / then never PLR and PKill / then never
+    RRD and FA: what stopped the runs that failed."""
+    never = [sum(g is None for g in conv[k]) for k in ("constraints", "primary", "all")]
+    return f"{never[0]} / {never[1] - never[0]} / {never[2] - never[1]}"
+
+
 def mean_of(values: list[int | None]) -> str:
     hits = [v for v in values if v is not None]
     return f"{statistics.mean(hits):.2f}" if hits else "N/A"
@@ -86,7 +94,7 @@ def main() -> int:
     paper = paper_new6()
     sep = " | " if args.markdown else "  "
     header = ["scenario", "SR", "SR 95 % CI", "SR_f", "G_c", "G_s", "G_t", "median s",
-              "paper New_6 SR", "G_c", "G_s", "G_t"]
+              "failed: constraints / PLR-PKill / RRD-FA", "paper New_6 SR", "G_c", "G_s", "G_t"]
     print(sep.join(header).join(["| ", " |"]) if args.markdown else sep.join(header))
     if args.markdown:
         print("|" + "---|" * len(header))
@@ -101,7 +109,7 @@ def main() -> int:
         cells = [name, f"{reached}/{len(mine)} ({100 * reached / len(mine):.0f} %)",
                  f"{low:.0f}-{high:.0f} %", f"{ok}/{len(mine)} ({100 * ok / len(mine):.0f} %)",
                  mean_of(conv["constraints"]), mean_of(conv["primary"]), mean_of(conv["all"]),
-                 f"{statistics.median(r[4] for r in mine):.3f}"]
+                 f"{statistics.median(r[4] for r in mine):.3f}", failures(conv)]
         cells += ([f"{ref['SR_pct']} %", ref["Gc"], ref["Gs"], ref["Gt"]] if ref else
                   ["", "", "", ""])
         print(sep.join(cells).join(["| ", " |"]) if args.markdown else sep.join(cells),
