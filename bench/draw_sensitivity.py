@@ -3,6 +3,7 @@ committed draw and on other draws of the same kind (SPEC §8: that many missiles
 [1, 9]^2, a radar at each), seeds 1..runs on each.
 
     python bench/draw_sensitivity.py [--missiles 120] [--draws 20] [--runs 25] [--jobs 2]
+        [--max-turn-deg DEG]
 
 Draw seeds: the committed one (2016 + missiles) first, then 1..draws. SR counts runs whose kept
 path met every preference at some generation (G_t set), SR_f runs whose returned path does
@@ -17,7 +18,7 @@ import statistics
 import sys
 from concurrent.futures import ProcessPoolExecutor
 
-Job = tuple[int, int | None, int]
+Job = tuple[int, int | None, int, float | None]
 
 
 def one_run(job: Job) -> tuple[int | None, bool, bool]:
@@ -25,8 +26,10 @@ def one_run(job: Job) -> tuple[int | None, bool, bool]:
     from gcs_planner import Scenario, plan
     from gcs_planner.paper_scenarios import paper_scenario
 
-    missiles, draw_seed, seed = job
+    missiles, draw_seed, seed, max_turn_deg = job
     doc = paper_scenario(missiles, draw_seed=draw_seed)
+    if max_turn_deg is not None:
+        doc["limits"] = {"max_turn_deg": max_turn_deg}
     result = plan(Scenario.from_dict(doc).with_planner(seed=seed))
     return draw_seed, result.convergence["all"] is not None, result.success
 
@@ -37,12 +40,17 @@ def main() -> int:
     parser.add_argument("--draws", type=int, default=20, help="other draws, seeds 1..draws")
     parser.add_argument("--runs", type=int, default=25, help="planner seeds per draw")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--max-turn-deg", type=float, default=None,
+                        help="set limits.max_turn_deg (default: the scenarios' 60)")
     args = parser.parse_args()
     draws: list[int | None] = [None, *range(1, args.draws + 1)]
-    jobs = [(args.missiles, d, s) for d in draws for s in range(1, args.runs + 1)]
+    jobs = [(args.missiles, d, s, args.max_turn_deg) for d in draws
+            for s in range(1, args.runs + 1)]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(one_run, jobs, chunksize=5))
-    print(f"paper-{args.missiles}, separate-jade, seeds 1-{args.runs} per draw")
+    turn = "60" if args.max_turn_deg is None else f"{args.max_turn_deg:g}"
+    print(f"paper-{args.missiles}, separate-jade, max turn {turn} deg, "
+          f"seeds 1-{args.runs} per draw")
     print(f"{'draw seed':>14} {'SR':>6} {'SR_f':>6}")
     rates: list[tuple[float, float]] = []
     for d in draws:
