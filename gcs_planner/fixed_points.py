@@ -40,9 +40,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from gcs_planner.errors import ScenarioError
 from gcs_planner.evaluation import (
@@ -163,6 +160,8 @@ class FreeSpace:
         """Distance from each node to the nearest blocked one (the map's edge is not blocked)."""
         if self.open:
             return np.full(self.blocked.shape, np.inf)
+        from scipy import ndimage  # scipy's imports cost ~0.3 s; most plans never get here
+
         out: FloatArray = ndimage.distance_transform_edt(~self.blocked,
                                                          sampling=(self.dy, self.dx))
         return out
@@ -351,6 +350,9 @@ def shortest_free_path(space: FreeSpace, a: FloatArray, b: FloatArray) -> Detour
 
 
 def _grid_path(free: BoolArray, src: int, dst: int, dx: float, dy: float) -> IntArray | None:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
     ny, nx = free.shape
     index = np.arange(ny * nx).reshape(ny, nx)
     rows: list[IntArray] = []
