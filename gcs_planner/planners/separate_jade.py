@@ -133,11 +133,14 @@ class SeparateJADE:
         self.is_last = np.arange(n_int) == n_int - 1
 
     def initialize(self) -> Population:
-        """Uniform initial paths in the waypoint boxes (Table I, line 2), each waypoint evaluated
-        against its predecessor."""
+        """Uniform initial paths in the waypoint boxes (Table I, line 2)."""
         lo, hi = self.encoding.lower, self.encoding.upper
-        enc = lo + (hi - lo) * self.rng.random((self.n_pop, self.n_int, 3))
-        self.encoded[0] = enc.transpose(1, 0, 2)
+        return self.start_from(lo + (hi - lo) * self.rng.random((self.n_pop, self.n_int, 3)))
+
+    def start_from(self, encoded: FloatArray) -> Population:
+        """Generation 0 from encoded intermediate waypoints (N_p, N_w - 2, 3), each waypoint
+        evaluated against its predecessor."""
+        self.encoded[0] = encoded.transpose(1, 0, 2)
         self.points[0, 1:-1] = self.encoding.decode(self.encoded[0])
         self.fitness[0] = evaluate_waypoints(
             self.problem, self.points[0, :-2],

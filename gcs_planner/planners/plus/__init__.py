@@ -45,7 +45,6 @@ from gcs_planner.evaluation import (
     Preferences,
     Problem,
     evaluate_paths,
-    evaluate_waypoints,
     meets,
     metrics_dict,
 )
@@ -183,12 +182,7 @@ class SeededJADE(SeparateJADE):
         self._initial = initial
 
     def initialize(self) -> Population:
-        self.encoded[0] = self._initial.transpose(1, 0, 2)
-        self.points[0, 1:-1] = self.encoding.decode(self.encoded[0])
-        self.fitness[0] = evaluate_waypoints(
-            self.problem, self.points[0, :-2], self.points[0, 1:-1], last=self.is_last,
-            n_waypoints=self.fa_n_w)
-        return self.population(0)
+        return self.start_from(self._initial)
 
 
 def corridor(problem: Problem, leg: FloatArray, settings: PlusSettings) -> RotatedFrame:
