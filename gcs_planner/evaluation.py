@@ -338,11 +338,11 @@ def evaluate_waypoints(problem: Problem, previous: FloatArray, candidates: Float
     """Local functions (eqs. 15-23) for groups of candidate waypoints: ``candidates`` (g, n, 3)
     (or (n, 3), one group), ``candidates[g, k]`` following ``previous[g, k]`` -> (g, n, 8).
 
-    Each group is one waypoint index of a batch of paths (threats are culled per group). The
-    successor of every candidate is taken to be the goal (rule 2 of §III.A). Where ``last[g]``,
-    the candidates are waypoint N_w - 1 and the last segment's terms (to the goal, which is
-    exempt from the terrain check) are laid on them too (end of §III.A), so that the local
-    values of a path's waypoints add up to the global f2, f3, f4, g2, g3 and g4."""
+    Each group is one waypoint index of a batch of paths. The successor of every candidate is
+    taken to be the goal (rule 2 of §III.A). Where ``last[g]``, the candidates are waypoint
+    N_w - 1 and the last segment's terms (to the goal, which is exempt from the terrain check)
+    are laid on them too (end of §III.A), so that the local values of a path's waypoints add up
+    to the global f2, f3, f4, g2, g3 and g4."""
     if candidates.ndim == 2:
         one: FloatArray = evaluate_waypoints(problem, previous[None], candidates[None],
                                              last=np.atleast_1d(last), n_waypoints=n_waypoints)[0]

@@ -40,9 +40,7 @@ from gcs_planner.evaluation import (
     G4,
     N_CRITERIA,
     Problem,
-    dividing_points,
-    slope_violated,
-    turn_violated,
+    evaluate_paths,
     waypoint_dominates,
 )
 from gcs_planner.planners import register
@@ -112,33 +110,6 @@ def parameter(planner: str, name: str) -> float:
 
 # ---------------------------------------------------------------------------------------------
 # shared pieces
-
-
-def evaluate_batch(problem: Problem, paths: FloatArray) -> FloatArray:
-    """The global functions of whole paths (P, N_w, 3) -> (P, 8), exactly as
-    :func:`~gcs_planner.evaluation.evaluate_paths` computes them, but with the threats culled per
-    segment index (all P segments i -> i+1 together), which is several times faster for
-    populations of paths that keep to a corridor."""
-    paths = np.asarray(paths, dtype=np.float64)
-    n_paths, n_w, _ = paths.shape
-    nd = problem.n_dividing
-    seg = paths[:, 1:] - paths[:, :-1]
-    out = np.empty((n_paths, N_CRITERIA))
-    direct = np.linalg.norm(paths[:, -1] - paths[:, 0], axis=-1)
-    out[:, F1] = np.linalg.norm(seg, axis=-1).sum(axis=1) / direct
-    pts = dividing_points(paths[:, :-1], paths[:, 1:], nd)  # (P, N_w - 1, N_d, 3)
-    risk = problem.threats.risk(pts.transpose(1, 0, 2, 3)).sum(axis=0)  # (P, 2)
-    out[:, F2] = risk[:, 0]
-    out[:, F3] = risk[:, 1]
-    ground = problem.ground(pts)
-    below = pts[..., 2] <= ground
-    below[:, -1, -1] = False
-    out[:, G3] = below.sum(axis=(1, 2))
-    out[:, F4] = (np.maximum(pts[:, :, -1, 2] - ground[:, :, -1], 0.0) / n_w).sum(axis=1)
-    out[:, G1] = turn_violated(seg[:, :-1], seg[:, 1:], problem.max_turn_rad).sum(axis=1)
-    out[:, G2] = slope_violated(seg, problem.slope_lo, problem.slope_hi).sum(axis=1)
-    out[:, G4] = problem.outside_map(paths[:, 1:-1]).sum(axis=1)
-    return out
 
 
 def _pareto(metrics: FloatArray, columns: tuple[int, ...]) -> NDArray[np.bool_]:
@@ -246,7 +217,7 @@ class _WholePath:
     def _set(self, x: FloatArray) -> Population:
         self.x = x
         self.paths = self._decode(x)
-        self.metrics = evaluate_batch(self.problem, self.paths)
+        self.metrics = evaluate_paths(self.problem, self.paths)
         return self.population()
 
     def population(self) -> Population:
@@ -292,7 +263,7 @@ class WholePathJADE(_WholePath):
         v = repair_midpoint(v, x, self.lo, self.hi)
         u = binomial_crossover(rng, x, v, cr)
         u_paths = self._decode(u)
-        u_metrics = evaluate_batch(self.problem, u_paths)
+        u_metrics = evaluate_paths(self.problem, u_paths)
         won = waypoint_dominates(u_metrics, self.metrics)
         self.x = np.where(won[:, None], u, x)
         self.paths = np.where(won[:, None, None], u_paths, self.paths)
@@ -340,7 +311,7 @@ class DERand1Bin(_WholePath):
         v = repair_midpoint(v, x, self.lo, self.hi)
         u = binomial_crossover(self.rng, x, v, np.full(n, self.cr))
         u_paths = self._decode(u)
-        u_metrics = evaluate_batch(self.problem, u_paths)
+        u_metrics = evaluate_paths(self.problem, u_paths)
         won = waypoint_dominates(u_metrics, self.metrics)
         self.x = np.where(won[:, None], u, x)
         self.paths = np.where(won[:, None, None], u_paths, self.paths)
@@ -379,7 +350,7 @@ class UMDAc(_WholePath):
                          self.lo, self.hi)
         elite = order[: self.n_elite]
         new_paths = self._decode(sample)
-        new_metrics = evaluate_batch(self.problem, new_paths)
+        new_metrics = evaluate_paths(self.problem, new_paths)
         self.x = np.concatenate([self.x[elite], sample])
         self.paths = np.concatenate([self.paths[elite], new_paths])
         self.metrics = np.concatenate([self.metrics[elite], new_metrics])
@@ -468,7 +439,7 @@ class BesadaGA(_WholePath):
         fresh = np.concatenate([self._offspring(self.x[keep], self.n_child),
                                 self.polar_paths(self.n_imm)])
         fresh_paths = self._decode(fresh)
-        fresh_metrics = evaluate_batch(self.problem, fresh_paths)
+        fresh_metrics = evaluate_paths(self.problem, fresh_paths)
         self.x = np.concatenate([self.x[keep], fresh])
         self.paths = np.concatenate([self.paths[keep], fresh_paths])
         self.metrics = np.concatenate([self.metrics[keep], fresh_metrics])
@@ -523,4 +494,4 @@ def _jade_whole(problem: Problem, scenario: Scenario, rng: np.random.Generator) 
 
 
 __all__ = ["PARAMETERS", "BesadaGA", "DERand1Bin", "Parameter", "UMDAc", "WholePathJADE",
-           "dominance_counts", "dominance_matrix", "evaluate_batch", "parameter", "priority_order"]
+           "dominance_counts", "dominance_matrix", "parameter", "priority_order"]
