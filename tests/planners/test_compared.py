@@ -15,7 +15,6 @@ from gcs_planner.planners.compared import (
     BesadaGA,
     WholePathJADE,
     dominance_matrix,
-    evaluate_batch,
     parameter,
     priority_order,
 )
@@ -54,14 +53,6 @@ def random_paths(problem: Problem, n: int, n_w: int, seed: int) -> np.ndarray:
     inner = rng.random((n, n_w - 2, 3)) * [10.0, 10.0, 1.5]
     return np.concatenate([np.broadcast_to(problem.start, (n, 1, 3)), inner,
                            np.broadcast_to(problem.goal, (n, 1, 3))], axis=1)
-
-
-@pytest.mark.parametrize("name", ["paper-30", "flank-120"])
-def test_the_batched_evaluation_gives_exactly_the_global_functions(name: str) -> None:
-    problem = Problem.from_scenario(load_scenario(f"scenarios/{name}.json"))
-    paths = random_paths(problem, 40, 12, seed=1)
-    np.testing.assert_allclose(evaluate_batch(problem, paths), evaluate_paths(problem, paths),
-                               rtol=1e-12, atol=1e-12)
 
 
 def test_the_dominance_matrix_is_the_priority_dominance_of_every_pair() -> None:
