@@ -63,6 +63,19 @@ class RunOutcome:
     stopped_early: bool
 
 
+def history_entry(generation: int, metrics: FloatArray) -> dict[str, float]:
+    """One row of a result's ``history`` (SPEC §3): the kept path's metrics (8,) after
+    ``generation``."""
+    return {
+        "generation": generation,
+        "path_length_ratio": float(metrics[F1]),
+        "kill": float(metrics[F2]),
+        "radar": float(metrics[F3]),
+        "altitude": float(metrics[F4]),
+        "violations": int(metrics[G1:].sum()),
+    }
+
+
 def run_optimizer(optimizer: PathOptimizer, problem: Problem, prefs: Preferences,
                   generations: int, *, progress: ProgressCallback | None = None,
                   should_stop: StopCallback | None = None,
@@ -92,14 +105,7 @@ def run_optimizer(optimizer: PathOptimizer, problem: Problem, prefs: Preferences
         for name, hit in (("constraints", c), ("primary", p), ("all", a)):
             if hit and hits[name] is None:
                 hits[name] = generation
-        history.append({
-            "generation": generation + generation_offset,
-            "path_length_ratio": float(best_metrics[F1]),
-            "kill": float(best_metrics[F2]),
-            "radar": float(best_metrics[F3]),
-            "altitude": float(best_metrics[F4]),
-            "violations": int(best_metrics[G1:].sum()),
-        })
+        history.append(history_entry(generation + generation_offset, best_metrics))
         if progress is not None:
             progress(Progress(
                 generation=generation + generation_offset,

@@ -48,7 +48,7 @@ from gcs_planner.evaluation import (
     meets,
     metrics_dict,
 )
-from gcs_planner.planners.base import Population
+from gcs_planner.planners.base import Population, history_entry
 from gcs_planner.planners.plus.geometry import (
     Clearances,
     repair_turns,
@@ -292,9 +292,8 @@ def plan_plus(scenario: Scenario, *, progress: Callable[[Progress], None] | None
         metrics = evaluate_paths(whole, paths)
         key_before = best.key
         best = _best_of(whole, prefs, paths, metrics, best, generation)
-        _record(run, best, prefs, generation)
+        c, a = _record(run, best, prefs, generation)
         if progress is not None:
-            c, _, a = meets(best.metrics, prefs)
             progress(Progress(generation=generation, generations=max_gens,
                               metrics=metrics_dict(best.metrics), success=bool(a),
                               feasible=bool(c), elapsed_s=clock() - t0))
@@ -632,22 +631,18 @@ def _best_of(whole: Problem, prefs: Preferences, paths: FloatArray, metrics: Flo
     return best
 
 
-def _record(run: Run, best: Incumbent, prefs: Preferences, generation: int) -> None:
+def _record(run: Run, best: Incumbent, prefs: Preferences,
+            generation: int) -> tuple[bool, bool]:
+    """Note the kept path of ``generation`` in the run's convergence and history; returns
+    whether it meets the constraints, and every preference (SPEC §2.12)."""
     c, p, a = meets(best.metrics, prefs)
     clear = best.key[0] < 2.0
     for name, hit in (("constraints", bool(c)), ("primary", bool(p) and clear),
                       ("all", bool(a) and clear)):
         if hit and run.convergence[name] is None:
             run.convergence[name] = generation
-    m = best.metrics
-    run.history.append({
-        "generation": generation,
-        "path_length_ratio": float(m[F1]),
-        "kill": float(m[F2]),
-        "radar": float(m[F3]),
-        "altitude": float(m[F4]),
-        "violations": int(m[G1:].sum()),
-    })
+    run.history.append(history_entry(generation, best.metrics))
+    return bool(c), bool(a)
 
 
 __all__ = ["ALGORITHM", "DEFAULT", "PlusOptimizer", "PlusSettings", "optimizer", "plan_plus",
