@@ -144,9 +144,18 @@ class Radar(_Strict):
     shape: Literal["ball", "cylinder"] = "ball"
 
 
+class Clearance(_Strict):
+    """SPEC §1 ``limits.clearance`` (scenario units): the least height above the terrain and the
+    least distance from every kill zone's surface that a flyable path keeps."""
+
+    terrain: Annotated[float, Field(ge=0)] = 0.1
+    zones: Annotated[float, Field(ge=0)] = 0.05
+
+
 class Limits(_Strict):
     max_turn_deg: Annotated[float, Field(gt=0, le=180)] = 60.0
     slope: tuple[float, float] = (-1.0, 1.0)
+    clearance: Clearance = Field(default_factory=Clearance)
 
     @field_validator("slope")
     @classmethod
