@@ -1,4 +1,4 @@
-"""Intermediate fixed points (issue 3): success with and without automatic IFs.
+"""Intermediate fixed points: success with and without automatic IFs.
 
     python bench/fixed_points.py                    # the acceptance figures, 25 seeds each
     python bench/fixed_points.py --seeds 5          # quicker

@@ -1,4 +1,4 @@
-"""Fixed points (issue 3): the crowdedness test, IF placement, the N_w allocation, bad vias."""
+"""Fixed points: the crowdedness test, IF placement, the N_w allocation, bad vias."""
 
 from __future__ import annotations
 

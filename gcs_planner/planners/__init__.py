@@ -11,6 +11,7 @@ import numpy as np
 from gcs_planner.encoding import make_encoding
 from gcs_planner.errors import ScenarioError
 from gcs_planner.evaluation import Preferences, Problem, meets, metrics_dict
+from gcs_planner.fixed_points import plan_route
 from gcs_planner.planners.base import (
     PathOptimizer,
     Population,
@@ -18,6 +19,7 @@ from gcs_planner.planners.base import (
     StopCallback,
     run_optimizer,
 )
+from gcs_planner.planners.legs import JoinedLegs
 from gcs_planner.planners.separate_jade import SeparateJADE
 from gcs_planner.result import PlanResult
 from gcs_planner.scenario import Scenario
@@ -80,8 +82,6 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
     ``rng`` defaults to ``numpy.random.default_rng(scenario.planner.seed)``; ``progress`` is
     called after every generation; ``should_stop`` is polled before every generation and, when
     it answers true, the best path found so far is returned with ``stopped_early``."""
-    from gcs_planner.fixed_points import JoinedLegs, plan_route  # it imports planners.base
-
     t0 = time.perf_counter()
     settings = scenario.planner
     algorithm = get_algorithm(settings.algorithm)

@@ -1,4 +1,4 @@
-"""Planning leg by leg (issue 3): split at fixed points, join, evaluate globally."""
+"""Planning leg by leg: split at fixed points, join, evaluate globally."""
 
 from __future__ import annotations
 
@@ -10,8 +10,9 @@ import pytest
 
 from gcs_planner import load_scenario, plan
 from gcs_planner.evaluation import G1, Problem, evaluate_paths
-from gcs_planner.fixed_points import JoinedLegs, plan_route
+from gcs_planner.fixed_points import plan_route
 from gcs_planner.planners import get_algorithm
+from gcs_planner.planners.legs import JoinedLegs
 from gcs_planner.result import PlanResult
 from gcs_planner.scenario import Scenario, resolve_point
 

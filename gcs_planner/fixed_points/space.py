@@ -1,0 +1,219 @@
+"""Free space of the mission space by columns (x, y), and the sweeps that ask whether a path
+monotone along a direction gets through it.
+
+A column is blocked when no altitude of the mission space is usable there: a kill zone covers it
+from the terrain to the ceiling (every cylinder, and a ball tall enough), or the terrain itself
+reaches the ceiling. Radars are never obstacles (their risk is a preference, not a
+constraint), and neither are balls the UAV can fly over.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs_planner.encoding import RotatedFrame
+from gcs_planner.evaluation import Problem
+from gcs_planner.terrain import Flat, Grid, Shekel
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
+
+#: Raster cells across the longer side of the map; more (up to MAX_RASTER_CELLS) when a blocking
+#: zone would be less than 4 cells across.
+RASTER_CELLS = 200
+MAX_RASTER_CELLS = 800
+
+
+@dataclass(frozen=True)
+class FreeSpace:
+    """Blocked columns of the map on a regular raster of nodes (x_lo + i dx, y_lo + j dy)."""
+
+    x0: float
+    y0: float
+    dx: float
+    dy: float
+    blocked: BoolArray  # (ny, nx), [j, i]
+
+    @classmethod
+    def from_problem(cls, problem: Problem, *, cells: int = RASTER_CELLS) -> FreeSpace:
+        """Rasterise ``problem``'s hard obstacles (kill zones that reach the ceiling, terrain at
+        the ceiling). A map without any has no blocked column, found without a raster."""
+        b = problem.bounds
+        width, height = b[0, 1] - b[0, 0], b[1, 1] - b[1, 0]
+        z_lo, z_hi = float(b[2, 0]), float(b[2, 1])
+        missiles = slice(0, problem.n_missiles)
+        centre = problem.threat_centre[missiles]
+        radius = problem.threat_radius[missiles]
+        cylinder = problem.threat_vertical_weight[missiles] == 0
+        # a ball can block a column only if it reaches the ceiling
+        hard = cylinder | (centre[:, 2] + radius >= z_hi)
+        terrain_high = _terrain_may_reach(problem, z_hi)
+        step = max(width, height) / cells
+        if hard.any():  # 4 cells across the smallest zone, within MAX_RASTER_CELLS
+            step = max(min(step, float(radius[hard].min()) / 4),
+                       max(width, height) / MAX_RASTER_CELLS)
+        nx = round(width / step) + 1
+        ny = round(height / step) + 1
+        dx, dy = width / (nx - 1), height / (ny - 1)
+        blocked = np.zeros((ny, nx), dtype=bool)
+        if not (hard.any() or terrain_high):
+            return cls(float(b[0, 0]), float(b[1, 0]), dx, dy, blocked)
+        xs = b[0, 0] + dx * np.arange(nx)
+        ys = b[1, 0] + dy * np.arange(ny)
+        ground = None
+        if terrain_high or (hard & ~cylinder).any():
+            ground = problem.terrain.height_clamped(*np.meshgrid(xs, ys))
+            if terrain_high:
+                blocked |= ground >= z_hi
+        if hard.any():
+            c, r, cyl = centre[hard], radius[hard], cylinder[hard]
+            # each zone's window of nodes, all zones at once
+            half = math.ceil(float(r.max()) / min(dx, dy)) + 1
+            offsets = np.arange(-half, half + 1)
+            ci = np.rint((c[:, 0] - b[0, 0]) / dx).astype(np.int64)
+            cj = np.rint((c[:, 1] - b[1, 0]) / dy).astype(np.int64)
+            ii = np.clip(ci[:, None, None] + offsets[None, None, :], 0, nx - 1)
+            jj = np.clip(cj[:, None, None] + offsets[None, :, None], 0, ny - 1)
+            ii, jj = np.broadcast_arrays(ii, jj)
+            rho2 = (xs[ii] - c[:, 0, None, None]) ** 2 + (ys[jj] - c[:, 1, None, None]) ** 2
+            inside = rho2 <= (r**2)[:, None, None]
+            if ground is not None:
+                # a ball blocks a column when its chord there spans the terrain to the ceiling
+                half_chord = np.sqrt(np.maximum(r[:, None, None] ** 2 - rho2, 0.0))
+                floor = np.maximum(ground[jj, ii], z_lo)
+                spans = ((c[:, 2, None, None] - half_chord <= floor)
+                         & (c[:, 2, None, None] + half_chord >= z_hi))
+                inside &= cyl[:, None, None] | spans
+            blocked[jj[inside], ii[inside]] = True
+        return cls(float(b[0, 0]), float(b[1, 0]), dx, dy, blocked)
+
+    @cached_property
+    def clearance_map(self) -> FloatArray:
+        """Distance from each node to the nearest blocked one (the map's edge is not blocked)."""
+        if self.open:
+            return np.full(self.blocked.shape, np.inf)
+        from scipy import ndimage  # scipy's imports cost ~0.3 s; most plans never get here
+
+        out: FloatArray = ndimage.distance_transform_edt(~self.blocked,
+                                                         sampling=(self.dy, self.dx))
+        return out
+
+    @property
+    def open(self) -> bool:
+        """No column of the map is blocked."""
+        return not bool(self.blocked.any())
+
+    def nodes(self, points: FloatArray) -> tuple[IntArray, IntArray, BoolArray]:
+        """Nearest node (i, j) of each point (..., >= 2) and whether the point is on the map."""
+        ny, nx = self.blocked.shape
+        fi = (points[..., 0] - self.x0) / self.dx
+        fj = (points[..., 1] - self.y0) / self.dy
+        eps = 1e-9
+        on_map: BoolArray = ((fi >= -eps) & (fi <= nx - 1 + eps)
+                             & (fj >= -eps) & (fj <= ny - 1 + eps))
+        i = np.clip(np.rint(fi), 0, nx - 1).astype(np.int64)
+        j = np.clip(np.rint(fj), 0, ny - 1).astype(np.int64)
+        return i, j, on_map
+
+    def blocked_at(self, points: FloatArray) -> BoolArray:
+        """Whether the column under each point (..., >= 2) is blocked (outside the map: yes)."""
+        i, j, on_map = self.nodes(points)
+        out: BoolArray = ~on_map | self.blocked[j, i]
+        return out
+
+    def point(self, i: IntArray, j: IntArray) -> FloatArray:
+        out: FloatArray = np.stack([self.x0 + i * self.dx, self.y0 + j * self.dy], axis=-1)
+        return out
+
+
+def _terrain_may_reach(problem: Problem, z_hi: float) -> bool:
+    """Whether the terrain may reach the ceiling somewhere on the map: an exact bound for the
+    terrains of SPEC §1 (for Shekel, each peak's term is bounded over coarse cells), so that a
+    map without high ground is never rasterised."""
+    terrain, b = problem.terrain, problem.bounds
+    if isinstance(terrain, Flat):
+        return terrain.level >= z_hi
+    if isinstance(terrain, Grid):
+        heights = terrain.height(*np.meshgrid(terrain.xs, terrain.ys))
+        return float(heights.max()) >= z_hi  # bilinear: the maximum is at a node
+    if isinstance(terrain, Shekel):
+        n = 41
+        xs = np.linspace(b[0, 0], b[0, 1], n)
+        ys = np.linspace(b[1, 0], b[1, 1], n)
+        gx, gy = np.meshgrid(xs, ys)
+        half_diagonal = math.hypot(xs[1] - xs[0], ys[1] - ys[0]) / 2
+        r = np.hypot(gx[..., None] - terrain.a1, gy[..., None] - terrain.a2)
+        near = np.maximum(r - half_diagonal, 0.0)
+        bound = (terrain.scale / (near**2 + terrain.c)).sum(axis=-1)
+        return float(bound.max()) >= z_hi
+    return True  # unknown terrain: look at the raster
+
+
+@dataclass(frozen=True)
+class _Sweep:
+    reaches_target: bool
+    reaches_line: bool
+
+
+def _monotone_sweep(space: FreeSpace, a: FloatArray, b: FloatArray) -> _Sweep:
+    """Free columns reachable from ``a`` by paths whose x' (along a -> b) never decreases, on a
+    raster aligned with a -> b (cells sampled from the map's raster; off the map is blocked):
+    column by column, a free run of cells across the column is reached when it holds a cell
+    whose neighbour in the previous column was reached. Stops at b's column."""
+    ny, nx = space.blocked.shape
+    x1, y1 = space.x0 + (nx - 1) * space.dx, space.y0 + (ny - 1) * space.dy
+    bounds = np.array([[space.x0, x1], [space.y0, y1], [0.0, 0.0]])
+    frame = RotatedFrame(a, b, bounds, 3)  # x' along a -> b, y' to its left
+    h = min(space.dx, space.dy)
+    corners = np.array([[x, y, 0.0] for x in bounds[0] for y in bounds[1]])
+    s, t = frame.encode(corners)[:, :2].T
+    col = np.arange(math.floor(s.min() / h), math.ceil(s.max() / h) + 1)
+    row = np.arange(math.floor(t.min() / h), math.ceil(t.max() / h) + 1)
+    target_col = round(frame.length / h)
+    col = col[col >= 0]  # x' < 0 is behind a, never reached
+    cells = np.stack(np.broadcast_arrays(col[:, None] * h, row[None, :] * h, 0.0), axis=-1)
+    pts = frame.decode(cells)  # (columns, rows, 3)
+    free = ~space.blocked_at(pts)  # (columns, rows)
+    r0 = int(np.flatnonzero(row == 0)[0])
+    free[0, r0] = True
+    if target_col < len(col):
+        free[target_col, r0] = True
+    reach = np.zeros(len(row), dtype=bool)
+    reach[r0] = True
+    reaches_line = False
+    reaches_target = False
+    for k in range(len(col)):
+        f = free[k]
+        seeds = reach & f
+        if not seeds.any():
+            break
+        run = np.cumsum(~f)
+        seeded = np.bincount(run[seeds], minlength=len(row) + 1) > 0
+        reach = f & seeded[run]
+        if k >= target_col:
+            reaches_line = True
+            if k == target_col:
+                reaches_target = bool(reach[r0])
+            break
+    return _Sweep(reaches_target, reaches_line)
+
+
+def restriction_met(space: FreeSpace, a: FloatArray, b: FloatArray) -> bool:
+    """Whether some path monotone along a -> b (the external restriction of a frame from a to b)
+    joins a to b through free columns."""
+    return space.open or _monotone_sweep(space, a, b).reaches_target
+
+
+def is_crowded(space: FreeSpace, a: FloatArray, b: FloatArray) -> bool:
+    """Whether ``a`` is crowded with respect to ``b``: every path that leaves ``a`` with x'
+    (along a -> b) never decreasing, i.e. every way out within +-90 deg of a -> b, is blocked
+    before the line through ``b`` perpendicular to a -> b (eta_1 > 90 deg). ``b`` crowded with
+    respect to ``a`` is the same test from the other end."""
+    return not space.open and not _monotone_sweep(space, a, b).reaches_line
+
