@@ -10,8 +10,9 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Protocol
 
+import numpy as np
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -22,6 +23,7 @@ from pydantic import (
 )
 
 from gcs_planner.errors import ScenarioError
+from gcs_planner.geometry import point_zone_distance, vertical_weight
 
 #: SPEC §7: ICEO "Shekel's foxholes", first two columns, as (a_i1, a_i2, c_i).
 DEFAULT_SHEKEL_PEAKS: tuple[tuple[float, float, float], ...] = (
@@ -231,8 +233,8 @@ class Scenario(_Strict):
 
     @model_validator(mode="after")
     def _check_geometry(self) -> Scenario:
-        from gcs_planner.terrain import terrain_from_spec  # terrain imports this module
-
+        # checks that need the terrain's heights (vias against kill zones) are made when the
+        # route is built: see check_vias
         if isinstance(self.terrain, GridTerrain):
             (gx0, gx1), (gy0, gy1) = self.terrain.extent()
             if gx0 > self.bounds.x[0] or gx1 < self.bounds.x[1] or gy0 > self.bounds.y[0] or (
@@ -243,7 +245,6 @@ class Scenario(_Strict):
                     f"the grid covers x {[gx0, gx1]}, y {[gy0, gy1]} but bounds are "
                     f"x {list(self.bounds.x)}, y {list(self.bounds.y)}",
                 )
-        terrain = terrain_from_spec(self.terrain)
         named = [("start", self.start), ("goal", self.goal)]
         named += [(f"vias.{k}", via) for k, via in enumerate(self.vias)]
         for field, point in named:
@@ -255,13 +256,6 @@ class Scenario(_Strict):
                 )
         if math.hypot(self.goal[0] - self.start[0], self.goal[1] - self.start[1]) == 0:
             raise ScenarioError("goal", "start and goal must differ horizontally")
-        for k, via in enumerate(self.vias):
-            xyz = resolve_point(via, terrain)
-            for m, missile in enumerate(self.missiles):
-                centre = resolve_point(missile.at, terrain)
-                if _zone_distance(xyz, centre, missile.shape) <= missile.radius:
-                    raise ScenarioError(f"vias.{k}",
-                                        f"{via} lies inside the kill zone missiles.{m}")
         return self
 
     @classmethod
@@ -287,18 +281,41 @@ class Scenario(_Strict):
         return Scenario.from_dict(data)
 
 
-def _zone_distance(point: tuple[float, float, float], centre: tuple[float, float, float],
-                   shape: str) -> float:
-    dx, dy, dz = (point[0] - centre[0], point[1] - centre[1], point[2] - centre[2])
-    return math.hypot(dx, dy) if shape == "cylinder" else math.sqrt(dx * dx + dy * dy + dz * dz)
+class HeightField(Protocol):
+    """What resolving points needs of a terrain (gcs_planner.terrain builds them)."""
+
+    def height_at(self, x: float, y: float) -> float:
+        ...
 
 
 def resolve_point(point: list[float] | tuple[float, ...],
-                  terrain: Any) -> tuple[float, float, float]:
+                  terrain: HeightField) -> tuple[float, float, float]:
     """``[x, y]`` -> (x, y, h(x, y)); ``[x, y, z]`` as given."""
     if len(point) == 3:
         return (float(point[0]), float(point[1]), float(point[2]))
     return (float(point[0]), float(point[1]), float(terrain.height_at(point[0], point[1])))
+
+
+def check_vias(scenario: Scenario, terrain: HeightField) -> None:
+    """Raise ScenarioError naming the first via that lies inside a kill zone widened by
+    ``limits.clearance.zones`` (no flyable path passes through it). Made when a route is built,
+    since vias and zone centres given as [x, y] need the terrain's heights."""
+    if not scenario.vias or not scenario.missiles:
+        return
+    vias = np.array([resolve_point(v, terrain) for v in scenario.vias])
+    centres = np.array([resolve_point(m.at, terrain) for m in scenario.missiles])
+    weights = np.array([vertical_weight(m.shape) for m in scenario.missiles])
+    radii = np.array([m.radius for m in scenario.missiles])
+    margin = scenario.limits.clearance.zones
+    gap = point_zone_distance(vias, centres, weights) - radii  # (vias, missiles)
+    for k, m in zip(*np.nonzero(gap < margin), strict=True):
+        via, shape = scenario.vias[k], scenario.missiles[m].shape
+        if gap[k, m] <= 0:
+            raise ScenarioError(f"vias.{k}", f"{via} lies inside the kill zone missiles.{m} "
+                                f"({shape})")
+        raise ScenarioError(f"vias.{k}", f"{via} lies {gap[k, m]:.4g} from the kill zone "
+                            f"missiles.{m} ({shape}), less than limits.clearance.zones "
+                            f"{margin:g}")
 
 
 def scenario_error_from(exc: ValidationError) -> ScenarioError:

@@ -1,4 +1,4 @@
-"""Dense verification of a path between its dividing points (issue 7).
+"""Dense verification of a path between its dividing points.
 
 The paper's functions (eqs. 3-12) look at N_d dividing points per segment only: a segment can cut
 through a kill zone between two of them, or dip into a hill. This module checks the whole
@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs_planner.evaluation import Problem
+from gcs_planner.geometry import segment_zone_distance
 from gcs_planner.terrain import Flat, Grid, Shekel, Terrain
 
 FloatArray = NDArray[np.float64]
@@ -80,21 +81,6 @@ def terrain_resolution(terrain: Terrain, tolerance: float = TOLERANCE) -> Resolu
         step = max(2.0 * tolerance / slope, MIN_STEP) if slope > 0 else math.inf
         return Resolution(step, slope * step / 2.0 if slope > 0 else 0.0, "slope", slope)
     raise TypeError(f"no roughness bound for terrain {terrain!r}")
-
-
-def segment_zone_distance(a: FloatArray, b: FloatArray, centre: FloatArray,
-                          weight: FloatArray) -> FloatArray:
-    """Exact distance from each segment a -> b (..., 3) to each zone centre (K, 3) -> (..., K):
-    3-D where ``weight`` is 1 (balls), horizontal where it is 0 (cylinders)."""
-    w = np.stack([np.ones_like(weight), np.ones_like(weight), weight], axis=-1)  # (K, 3)
-    d = (b - a)[..., None, :] * w  # (..., K, 3)
-    ap = (centre - a[..., None, :]) * w
-    dd = np.einsum("...i,...i->...", d, d)
-    t = np.einsum("...i,...i->...", ap, d) / np.where(dd > 0, dd, 1.0)
-    t = np.clip(t, 0.0, 1.0)
-    gap = ap - t[..., None] * d
-    out: FloatArray = np.sqrt(np.einsum("...i,...i->...", gap, gap))
-    return out
 
 
 def kill_zone_clearance(problem: Problem, paths: FloatArray) -> tuple[FloatArray, IntArray]:
@@ -155,7 +141,7 @@ def _is_end_or_fixed(problem: Problem, paths: FloatArray, position: IntArray) ->
     fixed points (``problem.terrain_exempt``)."""
     k = position // 2
     allowed = (k == 0) | (k == paths.shape[1] - 1)
-    for index in getattr(problem, "terrain_exempt", ()):  # fixed points (issue 3)
+    for index in problem.terrain_exempt:
         allowed |= k == index
     out: BoolArray = allowed[None, :] & (position % 2 == 0)[None, :]
     return out

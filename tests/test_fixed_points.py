@@ -197,14 +197,16 @@ def test_a_route_counts_its_fixed_points_once_in_the_waypoint_budget() -> None:
 
 
 def test_a_via_inside_a_kill_zone_is_rejected_naming_it() -> None:
+    scenario = flat(walls([[6.0, 6.0]], radius=0.5), vias=[[4.0, 4.0], [6.2, 6.1]])
     with pytest.raises(ScenarioError) as err:
-        flat(walls([[6.0, 6.0]], radius=0.5), vias=[[4.0, 4.0], [6.2, 6.1]])
+        plan_route(scenario, Problem.from_scenario(scenario))
     assert err.value.field == "vias.1"
 
 
 def test_a_via_inside_a_cylinder_above_its_top_is_still_rejected() -> None:
+    scenario = flat(walls([[6.0, 6.0]], radius=0.5), vias=[[6.0, 6.3, 1.4]])
     with pytest.raises(ScenarioError) as err:
-        flat(walls([[6.0, 6.0]], radius=0.5), vias=[[6.0, 6.3, 1.4]])
+        plan_route(scenario, Problem.from_scenario(scenario))
     assert err.value.field == "vias.0"
 
 

@@ -6,7 +6,13 @@ import pytest
 
 from gcs_planner.errors import ScenarioError
 from gcs_planner.paper_scenarios import PAPER_WAYPOINTS, paper_scenario
-from gcs_planner.scenario import DEFAULT_SHEKEL_PEAKS, Scenario, load_scenario, resolve_point
+from gcs_planner.scenario import (
+    DEFAULT_SHEKEL_PEAKS,
+    Scenario,
+    check_vias,
+    load_scenario,
+    resolve_point,
+)
 from gcs_planner.terrain import terrain_from_spec
 
 MINIMAL: dict[str, Any] = {"bounds": {"x": [0, 10], "y": [0, 10]}, "start": [0.5, 0.5],
@@ -67,7 +73,6 @@ def test_a_point_without_z_lies_on_the_terrain() -> None:
     (with_(terrain={"kind": "lunar"}), "terrain", "does not match any of the expected tags"),
     (with_(terrain={"kind": "grid", "origin": [0, 0], "spacing": [5, 5],
                     "heights": [[0, 0], [0, 0]]}), "terrain.heights", "covers x [0.0, 5.0]"),
-    (with_(vias=[[3, 3]], missiles=[{"at": [3, 3]}]), "vias.0", "inside the kill zone"),
     (with_(vias=[[3, 3], [12, 3]]), "vias.1", "outside bounds"),
     (with_(version=2), "version", "Input should be 1"),
     (with_(goal=[0.5, 0.5]), "goal", "differ horizontally"),
@@ -130,3 +135,42 @@ def test_another_draw_seed_gives_another_draw_of_the_same_kind() -> None:
     assert sites != [m["at"] for m in committed["missiles"]]
     assert sites == [r["at"] for r in other["radars"]] and len(sites) == 120
     assert all(1 <= x <= 9 and 1 <= y <= 9 for x, y in sites)
+
+
+def test_a_via_inside_a_kill_zone_is_rejected_when_the_route_is_built() -> None:
+    s = Scenario.from_dict(with_(vias=[[3, 3]], missiles=[{"at": [3, 3]}]))
+    with pytest.raises(ScenarioError) as caught:
+        check_vias(s, terrain_from_spec(s.terrain))
+    assert caught.value.field == "vias.0"
+    assert caught.value.message == "[3.0, 3.0] lies inside the kill zone missiles.0 (ball)"
+
+
+def test_a_via_within_the_zone_clearance_is_rejected_naming_the_clearance() -> None:
+    # flat ground: the via lies 0.27 from the centre, 0.02 from the surface (clearance 0.05)
+    s = Scenario.from_dict(with_(terrain={"kind": "flat", "height": 0.0}, vias=[[3.27, 3]],
+                                 missiles=[{"at": [3, 3], "shape": "cylinder"}]))
+    with pytest.raises(ScenarioError) as caught:
+        check_vias(s, terrain_from_spec(s.terrain))
+    assert caught.value.field == "vias.0"
+    assert caught.value.message == (
+        "[3.27, 3.0] lies 0.02 from the kill zone missiles.0 (cylinder), less than "
+        "limits.clearance.zones 0.05")
+    far = Scenario.from_dict(with_(terrain={"kind": "flat", "height": 0.0}, vias=[[3.31, 3]],
+                                   missiles=[{"at": [3, 3], "shape": "cylinder"}]))
+    check_vias(far, terrain_from_spec(far.terrain))
+
+
+def test_a_ball_is_cleared_by_a_via_high_above_it() -> None:
+    s = Scenario.from_dict(with_(terrain={"kind": "flat", "height": 0.0}, vias=[[3, 3, 0.31]],
+                                 missiles=[{"at": [3, 3]}]))
+    check_vias(s, terrain_from_spec(s.terrain))
+
+
+def test_planning_refuses_a_via_inside_a_kill_zone_naming_it() -> None:
+    from gcs_planner.planners import plan
+
+    s = Scenario.from_dict(with_(vias=[[3, 3]], missiles=[{"at": [3, 3]}],
+                                 planner={"algorithm": "separate-jade", "generations": 1}))
+    with pytest.raises(ScenarioError) as caught:
+        plan(s)
+    assert caught.value.field == "vias.0"

@@ -10,11 +10,7 @@ from gcs_planner.evaluation import F2, G3, Problem, evaluate_paths
 from gcs_planner.result import PlanResult
 from gcs_planner.scenario import Scenario
 from gcs_planner.terrain import Flat, Grid, Shekel
-from gcs_planner.verification import (
-    segment_zone_distance,
-    terrain_resolution,
-    verify_path,
-)
+from gcs_planner.verification import terrain_resolution, verify_path
 
 
 def scenario(**changes: object) -> Scenario:
@@ -31,19 +27,6 @@ def scenario(**changes: object) -> Scenario:
 # start and goal on flat ground at 0, flying at 0.5 between x = 2 and x = 8: the dividing
 # points (N_d = 4) of the middle segment are at x = 3.5, 5, 6.5, 8
 PATH = np.array([[0.0, 5.0, 0.0], [2.0, 5.0, 0.5], [8.0, 5.0, 0.5], [10.0, 5.0, 0.0]])
-
-
-def test_the_distance_to_a_ball_is_the_exact_point_to_segment_distance_in_3d() -> None:
-    a, b = np.array([[0.0, 0.0, 0.0]]), np.array([[2.0, 0.0, 0.0]])
-    centres = np.array([[1.0, 1.0, 0.0], [3.0, 0.0, 0.0], [1.0, 0.0, 2.0]])
-    d = segment_zone_distance(a, b, centres, np.ones(3))
-    np.testing.assert_allclose(d, [[1.0, 1.0, 2.0]], rtol=0, atol=1e-15)
-
-
-def test_the_distance_to_a_cylinder_ignores_altitude() -> None:
-    a, b = np.array([[0.0, 0.0, 0.0]]), np.array([[2.0, 0.0, 0.0]])
-    d = segment_zone_distance(a, b, np.array([[1.0, 1.0, 5.0], [1.0, 0.0, 9.0]]), np.zeros(2))
-    np.testing.assert_allclose(d, [[1.0, 0.0]], rtol=0, atol=1e-15)
 
 
 def test_a_segment_through_a_kill_zone_between_dividing_points_is_caught() -> None:

@@ -31,7 +31,8 @@ from api.store import JobRecord
 from api.uploads import upload_document
 from api.worker import finite as _finite
 from gcs_planner.errors import ScenarioError
-from gcs_planner.scenario import Scenario
+from gcs_planner.scenario import Scenario, check_vias
+from gcs_planner.terrain import terrain_from_spec
 
 log = logging.getLogger("gcs_planner.service")
 
@@ -128,6 +129,8 @@ def parse_scenario(raw: bytes, settings: Settings) -> Scenario:
         if value > cap:
             raise FieldError(["body", *loc], f"{value} is above this service's limit of {cap}",
                              kind="less_than_equal")
+    # what the validator cannot check without the terrain's heights, before any job runs
+    check_vias(scenario, terrain_from_spec(scenario.terrain))
     return scenario
 
 

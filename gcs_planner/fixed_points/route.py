@@ -12,7 +12,7 @@ from gcs_planner.errors import ScenarioError
 from gcs_planner.evaluation import Problem
 from gcs_planner.fixed_points.detour import shortest_free_path, split_points
 from gcs_planner.fixed_points.space import FloatArray, FreeSpace, is_crowded, restriction_met
-from gcs_planner.scenario import Scenario, resolve_point
+from gcs_planner.scenario import Scenario, check_vias, resolve_point
 
 #: Height of an IF above the terrain (scenario units), within the bounds' z.
 IF_HEIGHT = 0.15
@@ -124,7 +124,8 @@ def allocate_waypoints(lengths: Sequence[float], n_waypoints: int) -> list[int]:
 
 def user_points(scenario: Scenario, problem: Problem) -> FloatArray:
     """Start, the resolved vias, goal (n, 3); a via that coincides horizontally with the point
-    before it is rejected, naming it (a leg needs a direction)."""
+    before it is rejected, naming it (a leg needs a direction), and so is one in a kill zone."""
+    check_vias(scenario, problem.terrain)
     vias = [resolve_point(v, problem.terrain) for v in scenario.vias]
     points = np.vstack([problem.start, np.array(vias, dtype=np.float64).reshape(-1, 3),
                         problem.goal])

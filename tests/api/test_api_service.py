@@ -177,6 +177,7 @@ def _scenario_with(change: Any) -> dict[str, Any]:
     (lambda d: d["missiles"][0].update(radius=-1), ["body", "missiles", 0, "radius"]),
     (lambda d: d.update(colour="red"), ["body", "colour"]),
     (lambda d: d.update(start=[50, 50]), ["body", "start"]),
+    (lambda d: d.update(vias=[[5, 5]]), ["body", "vias", 0]),
     (lambda d: d["planner"].update(waypoints=61), ["body", "planner", "waypoints"]),
     (lambda d: d["planner"].update(population=201), ["body", "planner", "population"]),
     (lambda d: d["planner"].update(generations=501), ["body", "planner", "generations"]),
