@@ -1,17 +1,25 @@
-# gcs-planner planning service: python:3.11-slim, installed from a wheel, runs as a non-root user.
+# gcs-planner planning service: python:3.11-slim, installed from the hashed lock
+# (requirements/run.lock) into a virtual environment, runs as a non-root user.
 #   docker build -f docker/Dockerfile -t gcs-planner .        (from the repository root)
 #   docker run --rm -p 127.0.0.1:8000:8000 -v gcs-data:/data gcs-planner
 # Jobs, results and upload outcomes live in /data/jobs.sqlite3 (a volume: they survive restarts).
 
 FROM python:3.11-slim AS build
+ENV PIP_DISABLE_PIP_VERSION_CHECK=1
+RUN python -m venv /opt/gcs-planner/venv
 WORKDIR /src
+# the dependencies first, in a layer of their own that a change of the code leaves cached
+COPY requirements/run.lock requirements/run.lock
+RUN /opt/gcs-planner/venv/bin/pip install --no-cache-dir --require-hashes -r requirements/run.lock
 COPY pyproject.toml README.md ./
 COPY gcs_planner ./gcs_planner
 COPY api ./api
-RUN pip wheel --no-cache-dir --wheel-dir /wheels .
+RUN /opt/gcs-planner/venv/bin/pip install --no-cache-dir --no-deps . \
+ && /opt/gcs-planner/venv/bin/pip check
 
 FROM python:3.11-slim
-ENV PYTHONDONTWRITEBYTECODE=1 \
+ENV PATH=/opt/gcs-planner/venv/bin:$PATH \
+    PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     OMP_NUM_THREADS=1 \
     GCS_HOST=0.0.0.0 \
@@ -20,8 +28,8 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
 RUN groupadd --system --gid 10001 gcs \
  && useradd --system --uid 10001 --gid gcs --home-dir /data --no-create-home --shell /usr/sbin/nologin gcs \
  && mkdir -p /data && chown gcs:gcs /data
-COPY --from=build /wheels /tmp/wheels
-RUN pip install --no-cache-dir /tmp/wheels/*.whl && rm -rf /tmp/wheels
+# the same path as in the build stage, on the same base image: the venv moves as it is
+COPY --from=build /opt/gcs-planner/venv /opt/gcs-planner/venv
 COPY --chown=gcs:gcs scenarios /opt/gcs-planner/scenarios
 USER gcs:gcs
 WORKDIR /data

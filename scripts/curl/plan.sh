@@ -15,6 +15,8 @@ request POST /plan -H 'Content-Type: application/json' --data-binary @"$1"
 id=$(json 'd["id"]' < "$body_file")
 echo "submitted job $id" >&2
 
+# one progress line of a progress document `p`
+generation='"generation %d/%d  PLR %.3f  kill %.3g  radar %.3g  altitude %.3g" % (p["generation"], p["generations"], p["metrics"]["path_length_ratio"] or 0, p["metrics"]["kill"] or 0, p["metrics"]["radar"] or 0, p["metrics"]["altitude"] or 0)'
 event=""
 while IFS= read -r line; do
   line=${line%$'\r'}
@@ -24,9 +26,12 @@ while IFS= read -r line; do
       data=${line#data: }
       case $event in
         progress)
-          printf '\r  generation %s  ' "$(json '"%d/%d  PLR %.3f  kill %.3g  radar %.3g  altitude %.3g" % (d["generation"], d["generations"], d["metrics"]["path_length_ratio"] or 0, d["metrics"]["kill"] or 0, d["metrics"]["radar"] or 0, d["metrics"]["altitude"] or 0)' <<<"$data")" >&2 ;;
+          printf '\r  %s  ' "$(json "(lambda p: $generation)(d)" <<<"$data")" >&2 ;;
         status)
-          echo "  $(json 'd["status"]' <<<"$data")" >&2 ;;
+          echo "  $(json 'd["status"]' <<<"$data")" >&2
+          # the progress so far: all of it for a job that ended before the stream opened
+          report=$(json "(lambda p: $generation if p else '')(d['progress'])" <<<"$data")
+          [ -z "$report" ] || printf '\r  %s  ' "$report" >&2 ;;
         end)
           printf '\n  %s\n' "$(json 'd["status"]' <<<"$data")" >&2 ;;
       esac ;;
