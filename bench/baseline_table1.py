@@ -149,10 +149,10 @@ def run(scenario: Scenario, rng: np.random.Generator) -> tuple[bool, float]:
                 mu_f[i] = 0.9 * mu_f[i] + 0.1 * sum(x * x for x in s_f[i]) / sum(s_f[i])
         metrics = evaluate_paths(problem, cart)
         if best is None:
-            k = select_final(metrics)
+            k = select_final(metrics, prefs)
             best_path, best = cart[k].copy(), metrics[k]
         else:
-            k = select_final(np.vstack([best[None], metrics]))
+            k = select_final(np.vstack([best[None], metrics]), prefs)
             if k > 0:
                 best_path, best = cart[k - 1].copy(), metrics[k - 1]
     assert best is not None and best_path is not None

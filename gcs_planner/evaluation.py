@@ -195,18 +195,30 @@ class Problem:
     goal_heading: FloatArray | None = None
     start_tolerance: float = 0.0
     goal_tolerance: float = 0.0
+    #: SPEC §1 ``limits.clearance`` (scenario units). Every kill zone reaches ``zone_margin``
+    #: beyond its radius in eqs. (3)-(4) (``threat_radius`` keeps the zone's own radius; the
+    #: missiles' ``threat_numerator`` and ``threat_offset`` are (R + zone_margin)^4); radars are
+    #: unchanged. A dividing point violates the terrain constraint when its height above the
+    #: terrain is <= 0 or below min(terrain_clearance, s d), s = 0.5 min(beta, -alpha), d its
+    #: horizontal distance to the nearest of :attr:`anchors`.
+    zone_margin: float = 0.0
+    terrain_clearance: float = 0.0
+    #: the points (n, 3) the terrain clearance ramps up from: the whole route's start, goal and
+    #: fixed points, which a leg keeps (:meth:`leg`); None: this problem's start and goal
+    route_anchors: FloatArray | None = None
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, *, n_dividing: int | None = None) -> Problem:
         """Resolve ``scenario``: points on the terrain get their heights, degrees become radians."""
         terrain = terrain_from_spec(scenario.terrain)
+        clearance = scenario.limits.clearance
         centres, radii, weights, numerators, offsets = [], [], [], [], []
         for missile in scenario.missiles:
             centres.append(resolve_point(missile.at, terrain))
             radii.append(missile.radius)
             weights.append(0.0 if missile.shape == "cylinder" else 1.0)
-            numerators.append(missile.radius**4)
-            offsets.append(missile.radius**4)
+            numerators.append((missile.radius + clearance.zones)**4)
+            offsets.append((missile.radius + clearance.zones)**4)
         for radar in scenario.radars:
             centres.append(resolve_point(radar.at, terrain))
             radii.append(radar.radius)
@@ -214,9 +226,12 @@ class Problem:
             numerators.append(radar.intensity**4)
             offsets.append(0.0)
         b = scenario.bounds
+        start = np.array(resolve_point(scenario.start, terrain))
+        goal = np.array(resolve_point(scenario.goal, terrain))
+        vias = [resolve_point(v, terrain) for v in scenario.vias]
         return cls(
-            start=np.array(resolve_point(scenario.start, terrain)),
-            goal=np.array(resolve_point(scenario.goal, terrain)),
+            start=start,
+            goal=goal,
             bounds=np.array([b.x, b.y, b.z], dtype=np.float64),
             terrain=terrain,
             n_missiles=len(scenario.missiles),
@@ -229,23 +244,78 @@ class Problem:
             slope_lo=scenario.limits.slope[0],
             slope_hi=scenario.limits.slope[1],
             n_dividing=scenario.planner.dividing_points if n_dividing is None else n_dividing,
+            zone_margin=clearance.zones,
+            terrain_clearance=clearance.terrain,
+            route_anchors=np.vstack([start, goal, np.array(vias).reshape(-1, 3)]),
         )
 
     @cached_property
     def threats(self) -> Threats:
-        """The threats arranged for scoring (built once; legs share their parent's)."""
+        """The threats arranged for scoring (built once; legs share their parent's); kill zones
+        reach ``zone_margin`` beyond their radius."""
         every = np.arange(len(self.threat_radius))
-        return Threats(self.threat_centre, self.threat_radius, self.threat_vertical_weight,
-                       self.threat_numerator, self.threat_offset, every >= self.n_missiles)
+        is_radar = every >= self.n_missiles
+        reach = self.threat_radius + np.where(is_radar, 0.0, self.zone_margin)
+        return Threats(self.threat_centre, reach, self.threat_vertical_weight,
+                       self.threat_numerator, self.threat_offset, is_radar)
+
+    @property
+    def anchors(self) -> FloatArray:
+        """The start, goal and fixed points (n, 3) from which the terrain clearance ramps up."""
+        if self.route_anchors is None:
+            return np.vstack([self.start, self.goal])
+        return self.route_anchors
+
+    @property
+    def ramp_slope(self) -> float:
+        """s of SPEC §1: the terrain clearance needed at horizontal distance d from the nearest
+        anchor is min(terrain_clearance, s d), s = 0.5 min(beta, -alpha), so that a path can
+        climb out of a fixed point and descend into one within its slope limit."""
+        return 0.5 * min(self.slope_hi, -self.slope_lo)
+
+    def required_clearance(self, points: FloatArray) -> FloatArray:
+        """required(p) of SPEC §1 for points (..., 3) -> (...): min(terrain_clearance, s d(p))."""
+        anchors = self.anchors
+        d2 = ((points[..., None, 0] - anchors[:, 0]) ** 2
+              + (points[..., None, 1] - anchors[:, 1]) ** 2).min(axis=-1)
+        out: FloatArray = np.minimum(self.terrain_clearance, self.ramp_slope * np.sqrt(d2))
+        return out
+
+    def below_terrain(self, points: FloatArray, ground: FloatArray) -> BoolArray:
+        """The terrain constraint of eqs. (11)-(12) (SPEC §1) for points (..., 3) over ground
+        heights (...): the height above the terrain is <= 0 or below required(p)."""
+        above = points[..., 2] - ground
+        out: BoolArray = above <= 0
+        if self.terrain_clearance > 0:
+            out |= above < self.required_clearance(points)
+        return out
 
     def leg(self, start: FloatArray, goal: FloatArray) -> Problem:
-        """The same problem between other end points (one leg of a path with fixed points)."""
-        leg = replace(self, start=np.asarray(start, dtype=np.float64),
-                      goal=np.asarray(goal, dtype=np.float64), terrain_exempt=(),
+        """The same problem between other end points (one leg of a path with fixed points); the
+        terrain clearance still ramps from every anchor of the whole route, and from the leg's
+        own ends (fixed points too)."""
+        start = np.asarray(start, dtype=np.float64)
+        goal = np.asarray(goal, dtype=np.float64)
+        anchors = self.anchors
+        new = [p for p in (start, goal) if not np.any(np.all(anchors == p, axis=1))]
+        leg = replace(self, start=start, goal=goal, terrain_exempt=(),
                       start_heading=None, goal_heading=None, start_tolerance=0.0,
-                      goal_tolerance=0.0)
+                      goal_tolerance=0.0, route_anchors=np.vstack([anchors, *new]))
         leg.__dict__["threats"] = self.threats  # the same threats: share their cell lists
         return leg
+
+    def with_fixed_points(self, points: FloatArray, indices: tuple[int, ...] = ()) -> Problem:
+        """The whole path's problem when the path passes through fixed points ``points``
+        (m, 3), at path ``indices`` when known: those are exempt from the terrain check (they
+        lie on the ground, as the goal does, SPEC §2.1) and, with the start and the goal,
+        anchor the terrain clearance's ramp."""
+        out = replace(self, terrain_exempt=tuple(int(k) for k in indices),
+                      route_anchors=np.vstack([self.start, self.goal,
+                                               np.asarray(points, dtype=np.float64).reshape(-1,
+                                                                                            3)]))
+        if "threats" in self.__dict__:
+            out.__dict__["threats"] = self.threats
+        return out
 
     def ground(self, points: FloatArray) -> FloatArray:
         """map(x, y) under each point, (..., 3) -> (...)."""
@@ -320,7 +390,7 @@ def evaluate_paths(problem: Problem, paths: FloatArray) -> FloatArray:
     out[:, F2] = risk[:, 0]  # eq. (4)
     out[:, F3] = risk[:, 1]  # eq. (5)
     ground = problem.ground(pts)
-    below = pts[..., 2] <= ground  # eq. (12)
+    below = problem.below_terrain(pts, ground)  # eq. (12), with the clearance of SPEC §1
     below[:, -1, -1] = False  # the goal lies on the ground (SPEC §2.1)
     if problem.terrain_exempt:  # and so may fixed points: point i ends segment i - 1
         below[:, np.asarray(problem.terrain_exempt) - 1, -1] = False
@@ -357,7 +427,7 @@ def evaluate_waypoints(problem: Problem, previous: FloatArray, candidates: Float
     pts = dividing_points(seg_a, seg_b, nd)  # (g + l, n, N_d, 3)
     risk = problem.threats.risk(pts)
     ground = problem.ground(pts)
-    below = pts[..., 2] <= ground  # eq. (22)
+    below = problem.below_terrain(pts, ground)  # eq. (22), with the clearance of SPEC §1
     below[n_g:, :, -1] = False  # the goal is exempt
     seg = seg_b - seg_a
     slope = slope_violated(seg, problem.slope_lo, problem.slope_hi)  # eq. (21)
@@ -432,9 +502,20 @@ def waypoint_dominates(a: FloatArray, b: FloatArray) -> BoolArray:
     return result
 
 
-def select_final(metrics: FloatArray) -> int:
-    """Index of the path §II.C selects among ``metrics`` (n, 8) (SPEC §2.11); ties go to the
-    lowest index, so a best-so-far path placed first is kept against an equal newcomer."""
+def select_final(metrics: FloatArray, prefs: Preferences | None = None) -> int:
+    """Index of the path SPEC §2.11 selects among ``metrics`` (n, 8); ties go to the lowest
+    index, so a best-so-far path placed first is kept against an equal newcomer.
+
+    With ``prefs``, paths that meet every constraint and preference (a success, SPEC §2.12)
+    come first, the least f1 among them. Otherwise, and without ``prefs`` (the paper's own
+    per-generation selection behind G_c, G_s, G_t), §II.C's rule: among feasible paths those
+    with f2 = 0 by least f1, else those with f2 / min f2 < V by least f1; with no feasible path,
+    fewest violations, then least f2, then least f1."""
+    if prefs is not None:
+        _, _, success = meets(metrics, prefs)
+        winners = np.flatnonzero(success)
+        if winners.size:
+            return int(winners[np.argmin(metrics[winners, F1])])
     violations = metrics[:, G1:].sum(axis=1)
     feasible = np.flatnonzero(violations == 0)
     if feasible.size:

@@ -24,28 +24,40 @@ def threat_sites(n_missiles: int, draw_seed: int | None = None) -> list[list[flo
     return [[float(x), float(y)] for x, y in sites]
 
 
+#: SPEC §8: the paper states no turning limit; 75 deg is where separate-jade's G_c and G_s come
+#: closest to its Tables IV-VIII (bench/draw_sensitivity.py, docs/planner.md), and the paper's
+#: model has no clearance margin.
+PAPER_LIMITS: dict[str, Any] = {"max_turn_deg": 75, "clearance": {"terrain": 0, "zones": 0}}
+
+
 def paper_scenario(n_missiles: int, *, shape: str = "ball",
                    draw_seed: int | None = None) -> dict[str, Any]:
     """The scenario document with ``n_missiles`` missiles, each with a radar at the same place on
     the terrain, N_w from §IV.B, N_d = 6, N_p = 10, 100 generations; ``draw_seed`` as in
-    :func:`threat_sites` (another seed gives another draw of the same kind)."""
+    :func:`threat_sites` (another seed gives another draw of the same kind).
+
+    Balls (``paper-*``) are the paper's scenarios: its planner and its limits
+    (:data:`PAPER_LIMITS`). Cylinders (``flank-*``) measure the product as a user gets it: the
+    default limits and no algorithm named (SPEC §8)."""
     sites = threat_sites(n_missiles, draw_seed)
-    prefix = "paper" if shape == "ball" else "flank"
-    return {
+    paper = shape == "ball"
+    planner: dict[str, Any] = {"algorithm": "separate-jade"} if paper else {}
+    planner.update({"coordinates": "rotated", "waypoints": PAPER_WAYPOINTS[n_missiles],
+                    "dividing_points": 6, "population": 10, "generations": 100, "seed": 1})
+    doc: dict[str, Any] = {
         "version": 1,
-        "name": f"{prefix}-{n_missiles}",
+        "name": f"{'paper' if paper else 'flank'}-{n_missiles}",
         "bounds": {"x": [0, 10], "y": [0, 10], "z": [0, 1.5]},
         "terrain": {"kind": "shekel"},
         "start": [0.5, 0.5],
         "goal": [9.6, 9.6],
         "missiles": [{"at": s, "radius": 0.25, "shape": shape} for s in sites],
         "radars": [{"at": s, "radius": 0.75, "intensity": 0.25, "shape": shape} for s in sites],
-        "planner": {
-            "algorithm": "separate-jade", "coordinates": "rotated",
-            "waypoints": PAPER_WAYPOINTS[n_missiles], "dividing_points": 6, "population": 10,
-            "generations": 100, "seed": 1,
-        },
     }
+    if paper:
+        doc["limits"] = json.loads(json.dumps(PAPER_LIMITS))  # a copy
+    doc["planner"] = planner
+    return doc
 
 
 def write_all(directory: str | Path) -> list[Path]:

@@ -243,7 +243,8 @@ def test_a_via_is_flown_through_along_the_bisector_of_its_legs() -> None:
 
 
 def test_fixed_points_are_exempt_from_the_terrain_check_like_the_goal() -> None:
-    scenario = flat([])
+    # the paper's model: no clearance (tests/test_evaluation.py has the ramp from fixed points)
+    scenario = flat([], limits={"clearance": {"terrain": 0, "zones": 0}})
     problem = Problem.from_scenario(scenario)
     path = np.array([[[2.5, 5.0, 0.1], [4.0, 5.0, 0.5], [5.0, 5.0, 0.1], [6.5, 5.0, 0.5],
                       [8.5, 5.0, 0.1]]])  # point 2 on the ground

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs_planner.evaluation import Problem, select_final
+from gcs_planner.evaluation import Preferences, Problem, select_final
 from gcs_planner.experiment import sfdrp
 from gcs_planner.experiment.design import (
     FIG10_POPULATIONS,
@@ -478,12 +478,12 @@ def plot_sfdrp(matrices: Mapping[str, sfdrp.Matrix], path: Path) -> None:
     plt.close(fig)
 
 
-def best_record(records: Sequence[Record]) -> Record | None:
-    """The best final path of a planner's runs by the §II.C rule."""
+def best_record(records: Sequence[Record], prefs: Preferences) -> Record | None:
+    """The best final path of a planner's runs by SPEC §2.11's rule (successes first)."""
     if not records:
         return None
     metrics = np.array([r["metrics"] for r in records], dtype=np.float64)
-    return records[select_final(metrics)]
+    return records[select_final(metrics, prefs)]
 
 
 FIG9_STYLE = {"New_6": ("*-", "tab:red"), "New_12": ("D-", "tab:blue"),
@@ -510,7 +510,7 @@ def plot_paths(results: Results, path: Path) -> None:
                                     color="darkred" if missile else "orange",
                                     linewidth=0.9 if missile else 0.6))
         for label, (style, colour) in FIG9_STYLE.items():
-            rec = best_record(results.records(label, s.name))
+            rec = best_record(results.records(label, s.name), Preferences.from_scenario(s))
             if rec is None:
                 continue
             p = np.array(rec["path"])
@@ -720,7 +720,7 @@ def write_report(design: Design, out_dir: str | Path, *, figures: bool = True,
         rows = []
         for s in scen:
             for lab in FIG9_STYLE:
-                rec = best_record(results.records(lab, s.name))
+                rec = best_record(results.records(lab, s.name), Preferences.from_scenario(s))
                 if rec is not None:
                     mt = rec["metrics"]
                     rows.append([s.name, lab, str(rec["run"]), "yes" if rec["success"] else "no",

@@ -248,5 +248,6 @@ def plan_route(scenario: Scenario, problem: Problem) -> Route:
                   tuple(backwards))
     if len(legs) == 1:
         return route
-    return replace(route, problem=replace(problem, terrain_exempt=route.fixed_indices()))
+    return replace(route, problem=problem.with_fixed_points(route.fixed_points,
+                                                            route.fixed_indices()))
 

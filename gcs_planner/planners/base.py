@@ -81,13 +81,16 @@ def run_optimizer(optimizer: PathOptimizer, problem: Problem, prefs: Preferences
                   should_stop: StopCallback | None = None,
                   generation_offset: int = 0, total_generations: int | None = None,
                   clock: Callable[[], float] = time.perf_counter) -> RunOutcome:
-    """Run ``generations`` generations and keep the best path ever selected: the initial
-    population competes too, and a newcomer replaces the kept path only when §II.C's rule picks
-    it over the kept one."""
+    """Run ``generations`` generations and keep the best path ever selected (SPEC §2.11): the
+    initial population competes too, and a newcomer replaces the kept path only when the rule
+    picks it over the kept one, so a run that found a successful path returns one. The
+    convergence generations G_c, G_s, G_t follow the paper's own selection (§II.C, no success
+    first), kept over the generations alike; history and progress follow the returned path."""
     t0 = clock()
     pop = optimizer.initialize()
-    k = select_final(pop.metrics)
+    k = select_final(pop.metrics, prefs)
     best_path, best_metrics = pop.paths[k].copy(), pop.metrics[k].copy()
+    paper_metrics = pop.metrics[select_final(pop.metrics)].copy()
     history: list[dict[str, float]] = []
     hits: dict[str, int | None] = {"constraints": None, "primary": None, "all": None}
     stopped = False
@@ -98,15 +101,19 @@ def run_optimizer(optimizer: PathOptimizer, problem: Problem, prefs: Preferences
             break
         pop = optimizer.step()
         run = generation
-        k = select_final(np.vstack([best_metrics[None, :], pop.metrics]))
+        k = select_final(np.vstack([best_metrics[None, :], pop.metrics]), prefs)
         if k > 0:
             best_path, best_metrics = pop.paths[k - 1].copy(), pop.metrics[k - 1].copy()
-        c, p, a = meets(best_metrics, prefs)
-        for name, hit in (("constraints", c), ("primary", p), ("all", a)):
+        k = select_final(np.vstack([paper_metrics[None, :], pop.metrics]))
+        if k > 0:
+            paper_metrics = pop.metrics[k - 1].copy()
+        for name, hit in zip(("constraints", "primary", "all"), meets(paper_metrics, prefs),
+                             strict=True):
             if hit and hits[name] is None:
                 hits[name] = generation
         history.append(history_entry(generation + generation_offset, best_metrics))
         if progress is not None:
+            c, _, a = meets(best_metrics, prefs)
             progress(Progress(
                 generation=generation + generation_offset,
                 generations=total_generations or generations,

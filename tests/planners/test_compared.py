@@ -1,7 +1,5 @@
 """The paper's compared planners A-D (gcs_planner.planners.compared) and E (separate-jade)."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -92,7 +90,7 @@ def test_polar_initial_paths_keep_within_the_turn_and_slope_limits_before_the_go
     edge = np.any((inner <= 0.0) | (inner >= 10.0), axis=-1)  # clipped at the map's edge
     clear = ~(edge[:, 1:] | edge[:, :-1])[:, :turn.shape[1]]
     assert clear.mean() > 0.5
-    assert np.all(turn[clear] <= math.radians(60) + 1e-9)
+    assert np.all(turn[clear] <= problem.max_turn_rad + 1e-9)  # 75 deg on the paper's files
 
 
 def test_whole_path_jade_keeps_its_waypoints_inside_the_external_restriction() -> None:

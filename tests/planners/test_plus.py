@@ -20,9 +20,26 @@ PLUS = "separate-jade-plus"
 NO_EVOLUTION = replace(DEFAULT, evolve=False)
 
 
+#: the paper's model without clearance margins: separate-jade-plus does not aim at
+#: limits.clearance yet (its lattice, shortcut, smoothing and evolution margins), so its tests
+#: plan without them for now
+NO_CLEARANCE = {"terrain": 0.0, "zones": 0.0}
+
+
+def without_clearance(doc: dict[str, object]) -> dict[str, object]:
+    limits = dict(doc.get("limits") or {})  # type: ignore[call-overload]
+    limits["clearance"] = NO_CLEARANCE
+    return {**doc, "limits": limits}
+
+
+def load_without_clearance(name: str) -> Scenario:
+    return Scenario.from_dict(without_clearance(
+        load_scenario(f"scenarios/{name}.json").model_dump(mode="json")))
+
+
 def scenario(name: str, **planner: object) -> Scenario:
     settings: dict[str, object] = {"algorithm": PLUS, "time_budget_s": 60.0, **planner}
-    return load_scenario(f"scenarios/{name}.json").with_planner(**settings)
+    return load_without_clearance(name).with_planner(**settings)
 
 
 def test_separate_jade_plus_is_registered_with_its_own_driver() -> None:
@@ -99,7 +116,7 @@ def test_the_lattice_seed_is_monotone_and_clear_of_every_inflated_zone() -> None
 
 
 def test_the_shortcut_keeps_few_waypoints_and_smoothing_breaks_no_constraint() -> None:
-    problem = Problem.from_scenario(load_scenario("scenarios/flank-60.json"))
+    problem = Problem.from_scenario(load_without_clearance("flank-60"))
     lattice = build_lattice(problem, problem.start, problem.goal, zone_margin=0.05, cruise=0.1)
     (raw,) = cheapest_paths(lattice, problem.start, problem.goal, np.array([0.0]), 6.0)
     assert raw is not None
@@ -132,7 +149,7 @@ def test_a_crowded_start_is_left_through_its_fixed_point_within_the_turn_limit()
     doc = {"name": "ring", "bounds": {"x": [0, 10], "y": [0, 10]}, "start": [2.5, 2.5],
            "goal": [9.0, 9.0], "missiles": ring,
            "planner": {"algorithm": PLUS, "waypoints": 15, "time_budget_s": 60.0}}
-    result = plan(Scenario.from_dict(json.loads(json.dumps(doc))))
+    result = plan(Scenario.from_dict(without_clearance(json.loads(json.dumps(doc)))))
     assert result.success
     assert result.metrics["turn_violations"] == 0
     assert result.verification is not None and result.verification["collision_free"]
@@ -168,6 +185,6 @@ def test_a_detour_wider_than_the_first_lattice_band_is_still_found() -> None:
     doc = {"bounds": {"x": [0, 10], "y": [0, 10]}, "terrain": {"kind": "flat", "height": 0.0},
            "start": [0.5, 5.0], "goal": [9.5, 5.0], "missiles": wall,
            "planner": {"algorithm": PLUS, "time_budget_s": 60.0}}
-    result = plan(Scenario.from_dict(doc))
+    result = plan(Scenario.from_dict(without_clearance(doc)))
     assert result.success
     assert abs(np.array(result.path)[:, 1] - 5.0).max() > 3.5

@@ -231,6 +231,8 @@ def plan_plus(scenario: Scenario, *, progress: Callable[[Progress], None] | None
     problem = Problem.from_scenario(scenario)
     prefs = Preferences.from_scenario(scenario)
     fixed_points, automatic = _route(scenario, problem)
+    # the terrain clearance ramps from every fixed point of the route (SPEC §1)
+    problem = problem.with_fixed_points(fixed_points[1:-1])
     keep = Clearances.of(problem, zone=settings.chord_zone_margin,
                          terrain=settings.chord_terrain_margin)
     run = Run()
