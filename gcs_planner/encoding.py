@@ -34,7 +34,9 @@ class RotatedFrame:
     Eq. (25) writes the map in polar form, x = x1 + cos(varphi + phi) sqrt(x'^2 + y'^2); that is
     the rotation by phi implemented here. Intermediate waypoint k = 1..N_w-2 may take
     x' in [(k-1) L/(N_w-2), k L/(N_w-2)] (the external restriction), y' in [-W, W] with W the
-    farthest any corner of the map lies from the start-goal line, z' in the bounds' z."""
+    farthest any corner of the map lies from the start-goal line (:attr:`width`), z' in the
+    bounds' z. Every planner that works in a leg's frame uses this one (the lattice of
+    separate-jade-plus, the fixed points' sweeps)."""
 
     def __init__(self, start: FloatArray, goal: FloatArray, bounds: FloatArray,
                  n_waypoints: int) -> None:
@@ -47,7 +49,8 @@ class RotatedFrame:
         self._to_cartesian = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
         self._to_encoded = self._to_cartesian.T.copy()
         corners = np.array([[x, y, 0.0] for x in bounds[0] for y in bounds[1]])
-        width = float(np.abs(self.encode(corners)[:, 1]).max())
+        #: the farthest any corner of the map lies from the start-goal line (y' half-range)
+        self.width = width = float(np.abs(self.encode(corners)[:, 1]).max())
         n_int = n_waypoints - 2
         k = np.arange(n_int, dtype=np.float64)
         self.lower = np.column_stack(
@@ -63,6 +66,18 @@ class RotatedFrame:
 
     def encode(self, cartesian: FloatArray) -> FloatArray:
         out: FloatArray = (cartesian - self.origin) @ self._to_encoded
+        return out
+
+    def to_frame(self, xy: FloatArray) -> FloatArray:
+        """Horizontal Cartesian (..., 2) -> (..., 2) of (x', y')."""
+        rot = self._to_encoded[:2, :2]
+        out: FloatArray = (xy - self.origin[:2]) @ rot
+        return out
+
+    def to_xy(self, xp: FloatArray, yp: FloatArray) -> FloatArray:
+        """(x', y') of matching shapes -> (..., 2) horizontal Cartesian x, y."""
+        rot = self._to_cartesian[:2, :2]
+        out: FloatArray = xp[..., None] * rot[0] + yp[..., None] * rot[1] + self.origin[:2]
         return out
 
 

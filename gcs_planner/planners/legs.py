@@ -29,7 +29,7 @@ IntArray = NDArray[np.int64]
 
 class JoinedLegs:
     """One optimizer per leg, stepped together, whose populations are joined into whole paths at
-    the fixed points, so that :func:`~gcs_planner.planners.base.run_optimizer` keeps the best
+    the fixed points, so that :func:`~gcs_planner.planners.base.run` keeps the best
     whole path as it does for one leg.
 
     Any path of one leg joins any path of the next, so the P whole paths of a generation are

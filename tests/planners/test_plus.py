@@ -8,8 +8,9 @@ import pytest
 from gcs_planner import ALGORITHMS, load_scenario, plan
 from gcs_planner.cli import main
 from gcs_planner.evaluation import G1, Preferences, Problem, evaluate_paths
-from gcs_planner.planners.base import run_optimizer
-from gcs_planner.planners.plus import DEFAULT, optimizer, plan_plus, rank_key
+from gcs_planner.fixed_points import plan_route
+from gcs_planner.planners.base import run
+from gcs_planner.planners.plus import DEFAULT, SeparateJADEPlus, algorithm, rank_key, termination
 from gcs_planner.planners.plus.geometry import Clearances, repair_turns, shortcut, smooth
 from gcs_planner.planners.plus.lattice import build_lattice, cheapest_paths
 from gcs_planner.result import Progress
@@ -17,8 +18,8 @@ from gcs_planner.scenario import Scenario
 from gcs_planner.verification import verify_path
 
 PLUS = "separate-jade-plus"
-NO_EVOLUTION = replace(DEFAULT, evolve=False)
-
+NO_EVOLUTION = algorithm(replace(DEFAULT, evolve=False))
+ROOT = Path(__file__).resolve().parents[2]
 
 #: the paper's model without clearance margins: separate-jade-plus does not aim at
 #: limits.clearance yet (its lattice, shortcut, smoothing and evolution margins), so its tests
@@ -34,7 +35,7 @@ def without_clearance(doc: dict[str, object]) -> dict[str, object]:
 
 def load_without_clearance(name: str) -> Scenario:
     return Scenario.from_dict(without_clearance(
-        load_scenario(f"scenarios/{name}.json").model_dump(mode="json")))
+        load_scenario(ROOT / f"scenarios/{name}.json").model_dump(mode="json")))
 
 
 def scenario(name: str, **planner: object) -> Scenario:
@@ -42,8 +43,26 @@ def scenario(name: str, **planner: object) -> Scenario:
     return load_without_clearance(name).with_planner(**settings)
 
 
-def test_separate_jade_plus_is_registered_with_its_own_driver() -> None:
-    assert ALGORITHMS[PLUS].driver is plan_plus
+def test_separate_jade_plus_is_registered_as_a_solver_of_the_whole_route() -> None:
+    s = scenario("crowded-start")
+    problem = Problem.from_scenario(s)
+    route = plan_route(s, problem)
+    solver = ALGORITHMS[PLUS].solver(problem, route, s, np.random.default_rng(1))
+    assert isinstance(solver, SeparateJADEPlus)
+    assert ALGORITHMS[PLUS].factory is None  # not planned leg by leg
+    assert len(route.points) == 3  # its IF is planned through by the solver itself
+
+
+def test_stepping_the_solver_by_hand_under_its_termination_gives_the_planned_path() -> None:
+    s = scenario("flank-30", seed=4)
+    problem = Problem.from_scenario(s)
+    solver = ALGORITHMS[PLUS].solver(problem, plan_route(s, problem), s,
+                                     np.random.default_rng(4))
+    outcome = run(solver, termination(s))
+    planned = plan(s)
+    assert outcome.best_path.tolist() == planned.path
+    assert outcome.stopped_by == planned.extra["plus"]["stopped_by"] == "stall"
+    assert outcome.restarts == planned.extra["plus"]["restarts"] == DEFAULT.restarts
 
 
 @pytest.mark.parametrize("name", ["paper-30", "paper-120", "flank-60", "flank-120"])
@@ -75,9 +94,8 @@ def test_the_time_budget_returns_the_best_path_found_so_far() -> None:
 
 def test_a_stop_request_ends_the_evolution_and_progress_is_reported() -> None:
     seen: list[Progress] = []
-    calls = iter(range(100))
     result = plan(scenario("paper-30"), progress=seen.append,
-                  should_stop=lambda: next(calls) >= 2)
+                  should_stop=lambda: len(seen) >= 2)
     assert result.extra["plus"]["stopped_by"] == "request"
     assert result.stopped_early
     assert [p.generation for p in seen] == [1, 2]
@@ -85,7 +103,7 @@ def test_a_stop_request_ends_the_evolution_and_progress_is_reported() -> None:
 
 
 def test_the_evolution_shortens_the_seed_path() -> None:
-    seeded = plan_plus(scenario("flank-60"), settings=NO_EVOLUTION)
+    seeded = plan(scenario("flank-60"), algorithm=NO_EVOLUTION)
     evolved = plan(scenario("flank-60"))
     assert evolved.metrics["path_length_ratio"] < seeded.metrics["path_length_ratio"]
     assert seeded.extra["plus"]["stopped_by"] == "no evolution"
@@ -104,7 +122,7 @@ def test_paths_that_meet_every_preference_rank_before_shorter_ones_that_do_not()
 
 
 def test_the_lattice_seed_is_monotone_and_clear_of_every_inflated_zone() -> None:
-    problem = Problem.from_scenario(load_scenario("scenarios/flank-120.json"))
+    problem = Problem.from_scenario(load_scenario(ROOT / "scenarios/flank-120.json"))
     lattice = build_lattice(problem, problem.start, problem.goal, zone_margin=0.05, cruise=0.1)
     (path,) = cheapest_paths(lattice, problem.start, problem.goal, np.array([0.0]), 6.0)
     assert path is not None
@@ -155,21 +173,12 @@ def test_a_crowded_start_is_left_through_its_fixed_point_within_the_turn_limit()
     assert result.verification is not None and result.verification["collision_free"]
 
 
-def test_as_a_plain_optimizer_it_evolves_the_seed_under_the_generic_run_loop() -> None:
-    s = scenario("paper-30")
-    problem = Problem.from_scenario(s)
-    outcome = run_optimizer(optimizer(problem, s, np.random.default_rng(1)), problem,
-                            Preferences.from_scenario(s), 5)
-    assert outcome.best_metrics[G1:].sum() == 0
-    assert outcome.best_metrics[1] == 0
-
-
 def test_the_plan_command_takes_the_algorithm_and_the_budget(tmp_path: object,
                                                              capsys: pytest.CaptureFixture[str],
                                                              ) -> None:
     out = f"{tmp_path}/r.json"
-    code = main(["plan", "scenarios/paper-15.json", "--algorithm", PLUS, "--budget", "30",
-                 "-o", out, "--quiet"])
+    code = main(["plan", str(ROOT / "scenarios/paper-15.json"), "--algorithm", PLUS,
+                 "--budget", "30", "-o", out, "--quiet"])
     assert code == 0
     doc = json.loads(Path(out).read_text(encoding="utf-8"))
     assert doc["algorithm"] == PLUS

@@ -7,7 +7,7 @@ from gcs_planner import Progress, load_scenario, plan
 from gcs_planner.encoding import RotatedFrame
 from gcs_planner.errors import ScenarioError
 from gcs_planner.evaluation import Preferences, Problem, evaluate_paths
-from gcs_planner.planners.base import run_optimizer
+from gcs_planner.planners.base import Generational, MaxGenerations, run
 from gcs_planner.planners.separate_jade import (
     SeparateJADE,
     distinct_donors,
@@ -168,5 +168,6 @@ def test_cr_is_the_normal_around_mu_clipped_to_0_1() -> None:
 
 def test_the_run_loop_works_with_any_stepping_optimizer() -> None:
     jade = solver("paper-7", "wavefront", generations=5)
-    outcome = run_optimizer(jade, jade.problem, Preferences(), 5)
+    outcome = run(Generational(jade, jade.problem, Preferences()), MaxGenerations(5))
     assert outcome.generations_run == 5 and len(outcome.history) == 5
+    assert outcome.stopped_by == "generations"

@@ -3,7 +3,6 @@ and the smoothing pass of separate-jade-plus."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -172,13 +171,6 @@ def path_length(paths: FloatArray) -> FloatArray:
     return out
 
 
-def turn_ok_at(problem: Problem, path: FloatArray, keep: Clearances) -> BoolArray:
-    """Whether the turn at each intermediate point of ``path`` (N, 3) keeps the limit."""
-    seg = np.diff(path, axis=0)
-    out: BoolArray = ~turn_violated(seg[:-1], seg[1:], keep.turn_rad)
-    return out
-
-
 def subdivide(path: FloatArray, n_points: int) -> FloatArray:
     """``path`` with points added on its longest segments until it has ``n_points``."""
     pts = [p for p in path]
@@ -250,15 +242,6 @@ def _turns_ok(problem: Problem, p: FloatArray, k: IntArray, cand: FloatArray,
     ka = np.minimum(k + 2, n - 1)
     ok &= ~has_after | ~turn_violated(nxt - cand, p[ka] - nxt, keep.turn_rad)
     return ok
-
-
-def min_turn_margin(problem: Problem, path: FloatArray) -> float:
-    seg = np.diff(path, axis=0)[:, :2]
-    if len(seg) < 2:
-        return math.pi
-    u, v = seg[:-1], seg[1:]
-    cos = (u * v).sum(axis=1) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
-    return float(problem.max_turn_rad - np.arccos(np.clip(cos, -1, 1)).max())
 
 
 def repair_turns(problem: Problem, path: FloatArray, keep: Clearances, *,

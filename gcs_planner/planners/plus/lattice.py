@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from gcs_planner.encoding import RotatedFrame
 from gcs_planner.evaluation import Problem
 
 FloatArray = NDArray[np.float64]
@@ -34,41 +35,12 @@ STEP_ACROSS = 0.1
 MAX_ROW_STEP = 2
 
 
-@dataclass(frozen=True)
-class Frame:
-    """The rotated frame of one leg: x' along start -> goal, y' to its left."""
-
-    origin: FloatArray  # (2,)
-    along: FloatArray  # (2,) unit
-    across: FloatArray  # (2,) unit
-    length: float
-
-    @classmethod
-    def of(cls, start: FloatArray, goal: FloatArray) -> Frame:
-        d = goal[:2] - start[:2]
-        length = float(np.hypot(*d))
-        along = d / length
-        return cls(start[:2].astype(np.float64), along, np.array([-along[1], along[0]]), length)
-
-    def to_xy(self, xp: FloatArray, yp: FloatArray) -> FloatArray:
-        """(x', y') -> (..., 2) Cartesian x, y."""
-        out: FloatArray = (self.origin + xp[..., None] * self.along
-                           + yp[..., None] * self.across)
-        return out
-
-    def to_frame(self, xy: FloatArray) -> FloatArray:
-        """Cartesian (..., 2) -> (..., 2) of (x', y')."""
-        rel = xy - self.origin
-        out: FloatArray = np.stack([rel @ self.along, rel @ self.across], axis=-1)
-        return out
-
-
 @dataclass
 class Lattice:
     """Nodes (column c, row r) with the altitude a path flies there and its radar risk."""
 
     problem: Problem
-    frame: Frame
+    frame: RotatedFrame
     xp: FloatArray  # (C + 1,) column x'
     yp: FloatArray  # (J,) row y'
     row0: int  # the row of y' = 0
@@ -95,13 +67,11 @@ def build_lattice(problem: Problem, start: FloatArray, goal: FloatArray, *, zone
     above the terrain, or ``zone_margin`` over the top of a kill ball there if that is higher; a
     node is blocked off the map, inside a cylinder (inflated by ``zone_margin``) or where that
     altitude is above the ceiling."""
-    frame = Frame.of(start, goal)
+    b = problem.bounds
+    frame = RotatedFrame(start, goal, b, 3)  # its boxes are not used
     n_col = max(2, math.ceil(frame.length / step_along))
     xp = np.linspace(0.0, frame.length, n_col + 1)
-    b = problem.bounds
-    corners = np.array([[x, y] for x in b[0] for y in b[1]], dtype=np.float64)
-    reach = float(np.abs(frame.to_frame(corners)[:, 1]).max())
-    half = math.ceil(reach / step_across)
+    half = math.ceil(frame.width / step_across)
     if band is not None:  # only rows within `band` of the start-goal line
         half = min(half, math.ceil(band / step_across))
     yp = step_across * np.arange(-half, half + 1, dtype=np.float64)
@@ -118,7 +88,7 @@ def build_lattice(problem: Problem, start: FloatArray, goal: FloatArray, *, zone
     return Lattice(problem, frame, xp, yp, half, np.where(blocked, np.inf, altitude))
 
 
-def _windows(frame: Frame, xp: FloatArray, yp: FloatArray, centre: FloatArray,
+def _windows(frame: RotatedFrame, xp: FloatArray, yp: FloatArray, centre: FloatArray,
              reach: FloatArray) -> tuple[IntArray, IntArray, IntArray, FloatArray]:
     """(zone, column, row, horizontal distance^2) of every node within ``reach`` of a zone
     centre (K, 3), all zones at once."""
@@ -139,7 +109,7 @@ def _windows(frame: Frame, xp: FloatArray, yp: FloatArray, centre: FloatArray,
     return kk[near], cc[near], rr[near], rho2[near]
 
 
-def _raise_over_zones(problem: Problem, frame: Frame, xp: FloatArray, yp: FloatArray,
+def _raise_over_zones(problem: Problem, frame: RotatedFrame, xp: FloatArray, yp: FloatArray,
                       margin: float, altitude: FloatArray, blocked: BoolArray) -> None:
     m = problem.n_missiles
     centre, radius = problem.threat_centre[:m], problem.threat_radius[:m] + margin
@@ -151,7 +121,7 @@ def _raise_over_zones(problem: Problem, frame: Frame, xp: FloatArray, yp: FloatA
     np.maximum.at(altitude, (cc[ball], rr[ball]), top)
 
 
-def _add_radar_risk(problem: Problem, frame: Frame, xp: FloatArray, yp: FloatArray,
+def _add_radar_risk(problem: Problem, frame: RotatedFrame, xp: FloatArray, yp: FloatArray,
                     altitude: FloatArray, risk: FloatArray) -> None:
     m = problem.n_missiles
     centre, radius = problem.threat_centre[m:], problem.threat_radius[m:]
