@@ -24,8 +24,14 @@ from gcs_planner.scenario import Scenario
 
 log = logging.getLogger("gcs_planner.service")
 
-#: An event for SSE subscribers: (kind, payload), kind in status | progress | end.
-JobEvent = tuple[str, dict[str, Any]]
+@dataclass(frozen=True)
+class JobEvent:
+    """What SSE subscribers hear: ``status`` (the job changed state), ``progress`` (a planner
+    report) or ``end`` (the job reached a final state); the job as it then was."""
+
+    kind: str
+    record: JobRecord
+    progress: dict[str, Any] | None
 
 
 @dataclass
@@ -111,7 +117,7 @@ class JobManager:
         for live in self._live.values():
             for queue in live.subscribers:
                 with contextlib.suppress(asyncio.QueueFull):
-                    queue.put_nowait(("end", self.view(live)))
+                    queue.put_nowait(JobEvent("end", live.record, live.progress))
         self._live.clear()
 
     # -- admission ------------------------------------------------------------------------------
@@ -173,14 +179,14 @@ class JobManager:
                                              attempts=attempts, error=None)
         if record is not None:
             live.record = record
-        self._publish(live, ("status", self.view(live)))
+        self._publish(live, "status")
         if live.cancel_requested:
             await self._finish(live, Outcome("cancelled", None, "cancelled", None))
             return
 
         def on_progress(report: dict[str, Any]) -> None:
             live.progress = report
-            self._publish(live, ("progress", report))
+            self._publish(live, "progress")
 
         outcome = await slot.run(job_id, live.record.scenario, on_progress,
                                  cancelled=lambda: live.cancel_requested)
@@ -201,27 +207,12 @@ class JobManager:
         live.slot = None
         self._live.pop(job_id, None)
         live.done.set()
-        self._publish(live, ("end", self.view(live, include_result=False)))
+        self._publish(live, "end")
         log.info("job %s %s", job_id, outcome.status)
 
     # -- queries and control --------------------------------------------------------------------
     def live(self, job_id: str) -> LiveJob | None:
         return self._live.get(job_id)
-
-    def view(self, live: LiveJob, *, include_result: bool = False) -> dict[str, Any]:
-        """A job's state as a dict for the response models (result only when asked)."""
-        record = live.record
-        doc = {
-            "id": record.id, "status": record.status, "scenario": record.scenario_name,
-            "created_at": record.created_at, "started_at": record.started_at,
-            "finished_at": record.finished_at, "attempts": record.attempts,
-            "progress": live.progress if live.progress is not None else record.progress,
-            "error": record.error,
-            "has_result": record.has_result or record.result is not None,
-        }
-        if include_result:
-            doc["result"] = record.result
-        return doc
 
     async def get(self, job_id: str) -> tuple[JobRecord, dict[str, Any] | None]:
         """The job's record (from the store) and its live progress when it is active."""
@@ -266,9 +257,10 @@ class JobManager:
             live.subscribers.discard(queue)
 
     @staticmethod
-    def _publish(live: LiveJob, event: JobEvent) -> None:
+    def _publish(live: LiveJob, kind: str) -> None:
+        event = JobEvent(kind, live.record, live.progress)
         for queue in list(live.subscribers):
-            if event[0] == "end":
+            if kind == "end":
                 while queue.full():  # the end must arrive; stale progress may go
                     queue.get_nowait()
             with contextlib.suppress(asyncio.QueueFull):

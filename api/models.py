@@ -3,91 +3,91 @@
 
 from __future__ import annotations
 
-import re
 from datetime import UTC, datetime
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-JobStatusName = Literal["queued", "running", "succeeded", "failed", "interrupted", "cancelled"]
+from gcs_planner.errors import LinkError
+from gcs_planner.mavlink.link import parse_endpoint
+from gcs_planner.result import Progress, ResultDocument
+
+#: Job states (SPEC §6): the one list of them. ``queued`` and ``running`` are active.
+JobState = Literal["queued", "running", "succeeded", "failed", "interrupted", "cancelled"]
+STATES: tuple[str, ...] = get_args(JobState)
+ACTIVE_STATES: tuple[str, ...] = STATES[:2]
+FINAL_STATES: tuple[str, ...] = STATES[2:]
 MissionFormat = Literal["items", "qgc", "wpl", "geojson", "kml"]
 
-#: ``scheme:host:port`` of SPEC §5; host may be a name, IPv4, or [IPv6].
-ENDPOINT_PATTERN = r"^(udpout|udpin|udp|tcp):(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):[0-9]{1,5}$"
+if TYPE_CHECKING:
+    from api.store import JobRecord, UploadRecord
 
 
 def timestamp(value: float | None) -> datetime | None:
     return datetime.fromtimestamp(value, tz=UTC) if value is not None else None
 
 
-class ProgressInfo(BaseModel):
-    """The planner's last report: generation of generations and the best path so far."""
-
-    generation: int = Field(description="Generations done (1-based).")
-    generations: int = Field(description="Generations the run will do at most.")
-    metrics: dict[str, float] = Field(description="Global metrics of the best path so far.")
-    success: bool
-    feasible: bool
-    elapsed_s: float
-
-
-class PlanResultDocument(BaseModel):
-    """The planning result, SPEC §3 JSON (version 1), including ``input``: the scenario."""
-
-    model_config = ConfigDict(extra="allow")
-
-    version: int
-    scenario: str
-    algorithm: str
-    seed: int
-    parameters: dict[str, int]
-    success: bool
-    feasible: bool
-    path: list[list[float]]
-    fixed_points: list[list[float]]
-    metrics: dict[str, float]
-    convergence: dict[str, int | None]
-    history: list[dict[str, float]]
-    elapsed_s: float
-    stopped_early: bool = False
-    input: dict[str, Any]
-
-
 class JobLinks(BaseModel):
-    self: str
-    events: str
-    mission: str
-    upload: str
-    uploads: str
+    """Where to follow, export, upload and list the uploads of the job."""
+
+    self: str = Field(description="GET: the job (this document).")
+    events: str = Field(description="GET: the job's Server-Sent Events.")
+    mission: str = Field(description="GET: the mission export (?format=).")
+    upload: str = Field(description="POST: upload the mission.")
+    uploads: str = Field(description="GET: the job's uploads.")
+
+
+def job_links(job_id: str) -> JobLinks:
+    base = f"/plan/{job_id}"
+    return JobLinks(self=base, events=f"{base}/events", mission=f"{base}/mission",
+                    upload=f"{base}/upload", uploads=f"{base}/uploads")
 
 
 class JobSummary(BaseModel):
     """A job without its result document."""
 
-    id: str
-    status: JobStatusName
+    id: str = Field(description="The job's id.")
+    status: JobState = Field(description="queued, running (active); succeeded, failed, "
+                             "interrupted, cancelled (final).")
     scenario: str = Field(description="The scenario's name.")
-    created_at: datetime
-    started_at: datetime | None = None
-    finished_at: datetime | None = None
+    created_at: datetime = Field(description="When the job was submitted (UTC).")
+    started_at: datetime | None = Field(None, description="When a worker last started it.")
+    finished_at: datetime | None = Field(None, description="When it reached a final state.")
     attempts: int = Field(0, description="Times a worker started the job (restarts count).")
-    progress: ProgressInfo | None = None
-    error: str | None = None
-    has_result: bool = False
+    progress: Progress | None = Field(None, description="The planner's last report: "
+                                      "generation of generations, the best path so far.")
+    error: str | None = Field(None, description="Why the job failed, was interrupted or "
+                              "cancelled (one line).")
+    has_result: bool = Field(False, description="A result document is available.")
     links: JobLinks
+
+    @classmethod
+    def of(cls, record: JobRecord, progress: dict[str, Any] | None = None) -> JobSummary:
+        """The one mapping of a stored job (and its live progress, when newer) to the API."""
+        report = progress if progress is not None else record.progress
+        return cls(
+            id=record.id, status=record.status,
+            scenario=record.scenario_name, created_at=timestamp(record.created_at),
+            started_at=timestamp(record.started_at), finished_at=timestamp(record.finished_at),
+            attempts=record.attempts,
+            progress=Progress.model_validate(report) if report and "generation" in report
+            else None,
+            error=record.error, has_result=record.has_result or record.result is not None,
+            links=job_links(record.id),
+        )
 
 
 class JobStatus(JobSummary):
     """A job; ``result`` once it has one (succeeded, or cancelled after some generations)."""
 
-    result: PlanResultDocument | None = None
+    result: ResultDocument | None = Field(None, description="The result (SPEC §3).")
 
 
 class JobList(BaseModel):
-    jobs: list[JobSummary]
-    total: int
-    limit: int
-    offset: int
+    jobs: list[JobSummary] = Field(description="Jobs, newest first.")
+    total: int = Field(description="Jobs that match the filter, in all pages.")
+    limit: int = Field(description="Page size asked for.")
+    offset: int = Field(description="Jobs skipped before this page.")
 
 
 class UploadRequest(BaseModel):
@@ -96,39 +96,50 @@ class UploadRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     endpoint: str = Field(
-        pattern=ENDPOINT_PATTERN, max_length=300, examples=["udpout:127.0.0.1:14550"],
-        description="pymavlink connection string udpout:|udpin:|udp:|tcp:HOST:PORT.",
+        max_length=300, examples=["udpout:127.0.0.1:14550"],
+        description="pymavlink connection string SCHEME:HOST:PORT (udpout, udpin, udp, tcp, "
+        "tcpin); the host must be in the service's allow-list (GCS_UPLOAD_ALLOW).",
     )
     verify: bool = Field(True, description="Read the mission back and compare every item.")
     timeout_s: float | None = Field(
-        None, gt=0, le=30, description="Per-message timeout (default: the service's setting)."
+        None, gt=0, le=30, description="Per-message timeout, seconds (default: the service's "
+        "GCS_UPLOAD_TIMEOUT_S).",
     )
-    retries: int | None = Field(None, ge=0, le=20)
+    retries: int | None = Field(None, ge=0, le=20, description="Resends per message (default: "
+                                "the service's GCS_UPLOAD_RETRIES).")
 
     @field_validator("endpoint")
     @classmethod
-    def _port(cls, value: str) -> str:
-        port = int(value.rsplit(":", 1)[1])
-        if not 1 <= port <= 65535:
-            raise ValueError(f"port {port} is not in 1..65535")
+    def _parse(cls, value: str) -> str:
+        try:
+            parse_endpoint(value)
+        except LinkError as exc:
+            raise ValueError(str(exc)) from None
         return value
 
 
 class UploadResult(BaseModel):
     """One upload as recorded: the vehicle's final MISSION_ACK, the read-back, the item count."""
 
-    id: str
-    job_id: str
-    created_at: datetime
-    endpoint: str
-    verify: bool
+    id: str = Field(description="The upload's id.")
+    job_id: str = Field(description="The job whose mission was uploaded.")
+    created_at: datetime = Field(description="When the upload finished (UTC).")
+    endpoint: str = Field(description="Where it went.")
+    verify: bool = Field(description="A read-back was asked for.")
     status: Literal["succeeded", "failed"]
     ack: str | None = Field(None, description="MAV_MISSION_RESULT name of the final ACK.")
-    verified: bool | None = Field(None, description="Read-back matched (None: not asked).")
+    verified: bool | None = Field(None, description="Read-back matched (null: not asked).")
     items: int = Field(description="Mission items sent.")
     partial: bool = Field(False, description="The vehicle may now hold part of a mission.")
-    error: str | None = None
-    elapsed_s: float
+    error: str | None = Field(None, description="Why it failed (one line).")
+    elapsed_s: float = Field(description="Wall time of the transfer, seconds.")
+
+    @classmethod
+    def of(cls, record: UploadRecord) -> UploadResult:
+        """The one mapping of a stored upload to the API."""
+        values = {f: getattr(record, f) for f in cls.model_fields}
+        values["created_at"] = timestamp(record.created_at)
+        return cls.model_validate(values)
 
 
 class UploadList(BaseModel):
@@ -159,13 +170,3 @@ class FieldErrors(BaseModel):
     """422 / 413: what is wrong, ``loc`` naming the field (``["body", "planner", "waypoints"]``)."""
 
     detail: list[FieldIssue]
-
-
-def endpoint_host_port(endpoint: str) -> tuple[str, str, int]:
-    """``udpout:127.0.0.1:14550`` -> ("udpout", "127.0.0.1", 14550)."""
-    match = re.match(ENDPOINT_PATTERN, endpoint)
-    if match is None:
-        raise ValueError(f"{endpoint!r} is not scheme:host:port")
-    scheme = match.group(1)
-    host = match.group(2).strip("[]")
-    return scheme, host, int(endpoint.rsplit(":", 1)[1])

@@ -59,9 +59,8 @@ class Settings(BaseSettings):
     )
     resume_on_restart: bool = Field(
         True,
-        description="After a restart, run jobs that were queued or running again (a seeded "
-        "plan gives the same result again, separate-jade-plus only when its time budget does "
-        "not end the run: docs/plus.md); when false they are marked interrupted.",
+        description="After a restart, run jobs that were queued or running again; when false "
+        "they are marked interrupted.",
     )
     max_attempts: int = Field(
         3, ge=1, description="A job started this many times without finishing is interrupted."

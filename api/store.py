@@ -23,12 +23,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
+from api.models import ACTIVE_STATES, FINAL_STATES, STATES
 from gcs_planner.errors import GcsPlannerError
-
-#: Job states. ``queued`` and ``running`` are active; the others are final.
-ACTIVE_STATES = ("queued", "running")
-FINAL_STATES = ("succeeded", "failed", "interrupted", "cancelled")
-STATES = ACTIVE_STATES + FINAL_STATES
 
 T = TypeVar("T")
 
@@ -285,8 +281,8 @@ class SqliteJobStore:
 
     def unfinished_jobs(self) -> list[JobRecord]:
         rows = self._read(
-            f"SELECT {', '.join(_JOB_COLUMNS)} FROM jobs WHERE status IN ('queued', 'running') "
-            "ORDER BY created_at, id"
+            f"SELECT {', '.join(_JOB_COLUMNS)} FROM jobs WHERE status IN "
+            f"({', '.join('?' for _ in ACTIVE_STATES)}) ORDER BY created_at, id", ACTIVE_STATES,
         )
         return [self._job_from_row(row) for row in rows]
 

@@ -7,24 +7,24 @@ import asyncio
 import ipaddress
 import time
 import uuid
-from dataclasses import asdict
 from typing import Any
 
 from api.errors import JobNotReadyError, UploadFailedError
-from api.models import UploadRequest, endpoint_host_port
+from api.models import UploadRequest, UploadResult
 from api.settings import Settings
 from api.store import AsyncStore, JobRecord, UploadRecord
-from gcs_planner.errors import EndpointNotAllowed, GcsPlannerError, TransferError
+from gcs_planner.errors import EndpointNotAllowed, GcsPlannerError, LinkError, TransferError
+from gcs_planner.mavlink.link import parse_endpoint
 
 
 def endpoint_allowed(endpoint: str, allow: list[str]) -> bool:
     """True when the endpoint's host (or host:port) matches an allow-list entry: a host name
     (exact, case-insensitive, never resolved), an address, ``host:port``, or a CIDR network."""
     try:
-        _, host, port = endpoint_host_port(endpoint)
-    except ValueError:
+        _, host, port = parse_endpoint(endpoint)
+    except LinkError:
         return False
-    host = host.lower()
+    host = host.strip("[]").lower()
     try:
         address: ipaddress.IPv4Address | ipaddress.IPv6Address | None = ipaddress.ip_address(host)
     except ValueError:
@@ -138,8 +138,5 @@ def _error_fields(error: GcsPlannerError | None, request: UploadRequest) -> dict
 
 
 def upload_document(record: UploadRecord) -> dict[str, Any]:
-    from api.models import UploadResult, timestamp
-
-    doc = asdict(record)
-    doc["created_at"] = timestamp(record.created_at)
-    return UploadResult.model_validate(doc).model_dump(mode="json")
+    """A stored upload as the API's JSON."""
+    return UploadResult.of(record).model_dump(mode="json")

@@ -27,7 +27,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -92,7 +92,7 @@ def worker_main(conn: Connection, stop: Any, plan_function: str, nice: int,
         def progress(report: Any, job_id: str = job_id) -> None:
             nonlocal last_sent, last_progress
             last_progress = finite(
-                asdict(report) if hasattr(report, "__dataclass_fields__") else dict(report)
+                report.model_dump(mode="json") if hasattr(report, "model_dump") else dict(report)
             )
             now = time.monotonic()
             final = last_progress.get("generation") == last_progress.get("generations")

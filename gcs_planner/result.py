@@ -1,31 +1,181 @@
-"""Planning results (SPEC §3, version 1) and per-generation progress reports."""
+"""Planning results (SPEC §3, version 1) and per-generation progress reports.
+
+The documents are pydantic v2 models: :class:`ResultDocument` is the result JSON, validated on
+the way out (:meth:`PlanResult.to_dict`) and on the way in (:meth:`PlanResult.from_dict`);
+:class:`Progress` is what a planner reports after each generation. The service's response
+models reuse both, so the API documents exactly what the library writes.
+"""
 
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
-from gcs_planner.errors import ResultError, ScenarioError
-from gcs_planner.scenario import Scenario
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-METRIC_KEYS = (
+from gcs_planner.errors import ResultError
+from gcs_planner.scenario import Scenario, scenario_error_from
+
+_DOC = ConfigDict(frozen=True, extra="forbid", ser_json_inf_nan="null")
+
+#: A non-finite value (an overflow) is written as null: JSON has no infinity.
+Number = float | None
+
+
+class Metrics(BaseModel):
+    """The global functions (eqs. 2-14) of a path with the scenario's N_d dividing points.
+    Preferences (f1-f4) are dimensionless or in scenario units; constraints (g1-g4) count
+    violations, 0 for a feasible path. null: not finite or not computed."""
+
+    model_config = _DOC
+
+    path_length_ratio: Number = Field(
+        None, description="f1, eq. (2): path length over the straight start-goal distance "
+        "(dimensionless, >= 1). Success needs it below preferences.path_length_ratio.")
+    kill: Number = Field(
+        None, description="f2, eqs. (3)-(4): summed kill probability over the dividing points "
+        "(dimensionless). Success needs it at most preferences.kill (0 by default).")
+    radar: Number = Field(
+        None, description="f3, eqs. (5)-(6): summed radar detection over the dividing points "
+        "(dimensionless). Success needs it below preferences.radar.")
+    altitude: Number = Field(
+        None, description="f4, eq. (7): mean height above the terrain of the waypoints after "
+        "the start, in scenario units. Success needs it below preferences.altitude.")
+    turn_violations: int | None = Field(
+        None, description="g1, eq. (9): turns sharper than limits.max_turn_deg (count).")
+    slope_violations: int | None = Field(
+        None, description="g2, eq. (10): segments steeper than limits.slope (count).")
+    terrain_violations: int | None = Field(
+        None, description="g3, eqs. (11)-(12): dividing points below the terrain plus its "
+        "required clearance (count).")
+    map_violations: int | None = Field(
+        None, description="g4, eqs. (13)-(14): waypoints outside bounds.x, bounds.y (count).")
+
+
+#: The metric names, in the order of the evaluation's columns: the one list of them.
+METRIC_KEYS: tuple[str, ...] = tuple(Metrics.model_fields)
+MetricName = Literal[
     "path_length_ratio", "kill", "radar", "altitude",
     "turn_violations", "slope_violations", "terrain_violations", "map_violations",
-)
+]
 
 
-@dataclass(frozen=True)
-class Progress:
-    """What a planner reports after each generation (1-based ``generation``)."""
+class Progress(BaseModel):
+    """What a planner reports after each generation: the best path kept so far."""
 
-    generation: int
-    generations: int
-    metrics: dict[str, float]
-    success: bool
-    feasible: bool
-    elapsed_s: float
+    model_config = ConfigDict(frozen=True, extra="forbid", ser_json_inf_nan="null")
+
+    generation: int = Field(ge=0, description="Generations done (1-based; 0 before the first).")
+    generations: int = Field(ge=0, description="Generations the run does at most.")
+    metrics: Metrics = Field(description="Global metrics of the best path so far.")
+    success: bool = Field(description="The best path so far meets every constraint and "
+                          "preference (SPEC §2.12).")
+    feasible: bool = Field(description="The best path so far meets every constraint.")
+    elapsed_s: float = Field(description="Seconds since the run started.")
+
+
+Point3 = Annotated[list[float], Field(min_length=3, max_length=3,
+                                      description="[x, y, z] in scenario units.")]
+
+
+class Convergence(BaseModel):
+    """SPEC §2.12: the first generation (1-based) whose selected path meets the constraints
+    (G_c), also PLR and PKill (G_s), also RRD and FA (G_t); null: never."""
+
+    model_config = _DOC
+
+    constraints: int | None = Field(None, description="G_c (generation).")
+    primary: int | None = Field(None, description="G_s (generation).")
+    all: int | None = Field(None, description="G_t (generation).")
+
+
+class HistoryEntry(BaseModel):
+    """The kept path after one generation."""
+
+    model_config = _DOC
+
+    generation: int = Field(description="Generation (1-based).")
+    path_length_ratio: Number = Field(None, description="f1 (dimensionless).")
+    kill: Number = Field(None, description="f2 (dimensionless).")
+    radar: Number = Field(None, description="f3 (dimensionless).")
+    altitude: Number = Field(None, description="f4 (scenario units).")
+    violations: int | None = Field(None, description="g1 + g2 + g3 + g4 (count).")
+
+
+class Verification(BaseModel):
+    """The dense check of the returned path (SPEC §3), independent of N_d: exact
+    segment-to-zone distances, the least height above the terrain along every segment with its
+    error bound, and whether every point lies inside bounds."""
+
+    model_config = ConfigDict(frozen=True, extra="allow", ser_json_inf_nan="null")
+
+    collision_free: bool = Field(
+        description="True only when every clearance is at least limits.clearance and the path "
+        "lies inside bounds.")
+    kill_zone_clearance: Number = Field(
+        None, description="Least distance from the path to a kill zone's surface, scenario "
+        "units (null: no kill zones).")
+    nearest_missile: int | None = Field(
+        None, description="Index into missiles of the zone at that distance (null: none).")
+    terrain_clearance: Number = Field(
+        None, description="Least height above the terrain along every segment, scenario units "
+        "(the start, goal and ground vias are exempt).")
+    terrain_step: Number = Field(
+        None, description="Horizontal sampling step of the terrain check, scenario units "
+        "(null: flat ground, no sampling needed).")
+    terrain_error_bound: Number = Field(
+        None, description="How far the terrain may rise above the sampled clearance between "
+        "samples, scenario units.")
+    terrain_samples: int | None = Field(None, description="Terrain samples checked (count).")
+    inside_bounds: bool | None = Field(
+        None, description="Every path point lies inside bounds (x, y and z).")
+
+
+class ResultDocument(BaseModel):
+    """The planning result, SPEC §3 JSON (version 1). ``input`` is the scenario as planned,
+    every default filled in, so that a result alone is enough to build and upload its
+    mission. Planner-specific extras (e.g. ``plus``) may follow."""
+
+    model_config = ConfigDict(frozen=True, extra="allow", ser_json_inf_nan="null")
+
+    version: Literal[1] = Field(description="Result format version.")
+    scenario: str = Field("scenario", description="The scenario's name.")
+    algorithm: str = Field(description="The planner that ran (planner.algorithm).")
+    seed: int | None = Field(None, description="The seed of the run (planner.seed).")
+    parameters: dict[str, int] = Field(
+        default_factory=dict,
+        description="N_w (waypoints, as planned), N_d (dividing_points), N_p (population), "
+        "generations (as run).")
+    success: bool = Field(False, description="Every constraint and preference met (SPEC "
+                          "§2.12).")
+    feasible: bool = Field(False, description="Every constraint met.")
+    flyable: bool | None = Field(
+        None, description="success and verification.collision_free: what a ground station may "
+        "fly and what an upload needs without force (null: not assessed).")
+    unflyable_reasons: list[str] | None = Field(
+        None, description="Why the path is not flyable, one line each naming the zone, the "
+        "clearance or the preference and where; the first is the headline. Empty when "
+        "flyable (null: not assessed).")
+    path: list[Point3] = Field(
+        min_length=2, description="The path, Cartesian in scenario units, start first and goal "
+        "last, every fixed point included.")
+    fixed_points: list[Point3] = Field(
+        default_factory=list, description="Intermediate fixed points (vias and automatic IF) "
+        "the path passes through, scenario units.")
+    metrics: Metrics = Field(description="The global functions of the path.")
+    convergence: Convergence = Field(default_factory=Convergence,
+                                     description="G_c, G_s, G_t (SPEC §2.12).")
+    history: list[HistoryEntry] = Field(default_factory=list,
+                                        description="The kept path after each generation.")
+    elapsed_s: float = Field(0.0, description="Wall time of the whole plan, seconds.")
+    stopped_early: bool = Field(False, description="The run was asked to stop (cancelled) and "
+                                "this is its best path so far.")
+    verification: Verification | None = Field(
+        None, description="The dense check of the path (null: not checked).")
+    input: Scenario = Field(description="The scenario as planned, defaults filled in "
+                            "(SPEC §1).")
 
 
 @dataclass(frozen=True)
@@ -47,29 +197,44 @@ class PlanResult:
     stopped_early: bool = False
     #: the dense check of the path (gcs_planner.verification.Verification.to_dict)
     verification: dict[str, Any] | None = None
+    #: set by the flyability check (SPEC §3): success and collision_free, with the reasons
+    flyable: bool | None = None
+    unflyable_reasons: list[str] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
-    def to_dict(self) -> dict[str, Any]:
-        doc: dict[str, Any] = {
+    def document(self) -> ResultDocument:
+        """The result as its validated SPEC §3 document."""
+        values: dict[str, Any] = {
             "version": 1,
             "scenario": self.scenario.name,
             "algorithm": self.algorithm,
             "seed": self.seed,
-            "parameters": dict(self.parameters),
+            "parameters": self.parameters,
             "success": self.success,
             "feasible": self.feasible,
-            "path": [list(map(float, p)) for p in self.path],
-            "fixed_points": [list(map(float, p)) for p in self.fixed_points],
-            "metrics": dict(self.metrics),
-            "convergence": dict(self.convergence),
-            "history": [dict(h) for h in self.history],
+            "path": self.path,
+            "fixed_points": self.fixed_points,
+            "metrics": self.metrics,
+            "convergence": self.convergence,
+            "history": self.history,
             "elapsed_s": self.elapsed_s,
             "stopped_early": self.stopped_early,
-            "input": self.scenario.model_dump(mode="json"),
+            "input": self.scenario,
         }
-        if self.verification is not None:
-            doc["verification"] = dict(self.verification)
-        doc.update(self.extra)
+        for name in ("verification", "flyable", "unflyable_reasons"):
+            if getattr(self, name) is not None:
+                values[name] = getattr(self, name)
+        try:
+            return ResultDocument.model_validate({**self.extra, **values})
+        except ValidationError as exc:
+            raise _result_error(exc) from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The SPEC §3 document as plain JSON types (non-finite numbers as null)."""
+        doc: dict[str, Any] = json.loads(self.document().model_dump_json())
+        for name in ("verification", "flyable", "unflyable_reasons"):
+            if doc.get(name) is None:
+                doc.pop(name, None)
         return doc
 
     def to_json(self, *, indent: int | None = 1) -> str:
@@ -77,45 +242,53 @@ class PlanResult:
 
     @classmethod
     def from_dict(cls, doc: Any) -> PlanResult:
+        """A result read back from its document; ResultError names the offending field."""
         if not isinstance(doc, dict):
             raise ResultError("a result document must be a JSON object")
         if doc.get("version") != 1:
             raise ResultError(f"version: unsupported result version {doc.get('version')!r}")
-        missing = [k for k in ("input", "path", "metrics", "algorithm") if k not in doc]
-        if missing:
-            raise ResultError(f"{missing[0]}: missing from the result document")
         try:
-            scenario = Scenario.from_dict(doc["input"])
-        except ScenarioError as exc:
-            raise ResultError(f"input.{exc.field}: {exc.message}") from None
-        path = doc["path"]
-        if not isinstance(path, list) or len(path) < 2 or not all(
-            isinstance(p, list) and len(p) == 3 for p in path
-        ):
-            raise ResultError("path: must be a list of at least two [x, y, z] points")
-        known = {
-            "version", "scenario", "algorithm", "seed", "parameters", "success", "feasible",
-            "path", "fixed_points", "metrics", "convergence", "history", "elapsed_s",
-            "stopped_early", "input", "verification",
-        }
+            parsed = ResultDocument.model_validate(doc)
+        except ValidationError as exc:
+            raise _result_error(exc) from None
+        values = parsed.model_dump(mode="json", exclude={"input"})
+        scenario = parsed.input
+        known = set(ResultDocument.model_fields)
         return cls(
             scenario=scenario,
-            algorithm=str(doc["algorithm"]),
-            seed=int(doc.get("seed", scenario.planner.seed)),
-            parameters=dict(doc.get("parameters", {})),
-            success=bool(doc.get("success", False)),
-            feasible=bool(doc.get("feasible", False)),
-            path=[[float(v) for v in p] for p in path],
-            fixed_points=[[float(v) for v in p] for p in doc.get("fixed_points", [])],
-            metrics=dict(doc["metrics"]),
-            convergence=dict(doc.get("convergence", {})),
-            history=list(doc.get("history", [])),
-            elapsed_s=float(doc.get("elapsed_s", 0.0)),
-            stopped_early=bool(doc.get("stopped_early", False)),
-            verification=dict(doc["verification"]) if isinstance(doc.get("verification"), dict)
-            else None,
+            algorithm=parsed.algorithm,
+            seed=parsed.seed if parsed.seed is not None else scenario.planner.seed,
+            parameters=dict(parsed.parameters),
+            success=parsed.success,
+            feasible=parsed.feasible,
+            path=[list(p) for p in parsed.path],
+            fixed_points=[list(p) for p in parsed.fixed_points],
+            metrics={k: v for k, v in values["metrics"].items() if k in doc["metrics"]},
+            convergence=values["convergence"],
+            history=[{k: v for k, v in h.items() if v is not None} for h in values["history"]],
+            elapsed_s=parsed.elapsed_s,
+            stopped_early=parsed.stopped_early,
+            verification=values["verification"],
+            flyable=parsed.flyable,
+            unflyable_reasons=parsed.unflyable_reasons,
             extra={k: v for k, v in doc.items() if k not in known},
         )
+
+
+def _result_error(exc: ValidationError) -> ResultError:
+    """The first error of a result document's validation, naming its field."""
+    first = exc.errors(include_url=False)[0]
+    loc = [str(p) for p in first["loc"]]
+    if loc and loc[0] == "input":
+        inner = scenario_error_from(exc)
+        return ResultError(f"input.{inner.field.removeprefix('input.')}: {inner.message}")
+    extra = len(exc.errors()) - 1
+    message = str(first["msg"]).removeprefix("Value error, ")
+    if first["type"] == "missing":
+        message = "missing from the result document"
+    if extra:
+        message += f" (and {extra} more error{'s' if extra > 1 else ''})"
+    return ResultError(f"{'.'.join(loc)}: {message}" if loc else message)
 
 
 def load_result(path: str | Path) -> PlanResult:

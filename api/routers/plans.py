@@ -9,7 +9,7 @@ from collections.abc import AsyncIterator
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Query, Request, Response
-from fastapi.responses import StreamingResponse
+from sse_starlette import EventSourceResponse, ServerSentEvent
 
 from api.deps import ManagerDep, SettingsDep, StoreDep, UploaderDep
 from api.errors import FieldError, JobNotFoundError, JobNotReadyError
@@ -17,20 +17,18 @@ from api.models import (
     ErrorMessage,
     FieldErrors,
     JobList,
+    JobState,
     JobStatus,
-    JobStatusName,
     JobSummary,
     MissionFormat,
     UploadList,
     UploadRequest,
     UploadResult,
-    timestamp,
 )
 from api.settings import Settings
 from api.store import JobRecord
-from api.uploads import upload_document
-from api.worker import finite as _finite
 from gcs_planner.errors import ScenarioError
+from gcs_planner.result import Progress
 from gcs_planner.scenario import Scenario, check_vias
 from gcs_planner.terrain import terrain_from_spec
 
@@ -74,33 +72,9 @@ _SCENARIO_BODY = {
 
 
 # -- helpers ---------------------------------------------------------------------------------------
-def links(job_id: str) -> dict[str, str]:
-    base = f"/plan/{job_id}"
-    return {"self": base, "events": f"{base}/events", "mission": f"{base}/mission",
-            "upload": f"{base}/upload", "uploads": f"{base}/uploads"}
-
-
-def _progress(doc: dict[str, Any] | None) -> dict[str, Any] | None:
-    if not doc or "generation" not in doc:
-        return None
-    return doc
-
-
-def summary_of(record: JobRecord, progress: dict[str, Any] | None) -> dict[str, Any]:
-    return {
-        "id": record.id, "status": record.status, "scenario": record.scenario_name,
-        "created_at": timestamp(record.created_at), "started_at": timestamp(record.started_at),
-        "finished_at": timestamp(record.finished_at), "attempts": record.attempts,
-        "progress": _progress(progress if progress is not None else record.progress),
-        "error": record.error, "has_result": record.has_result or record.result is not None,
-        "links": links(record.id),
-    }
-
-
 def status_of(record: JobRecord, progress: dict[str, Any] | None) -> JobStatus:
-    doc = summary_of(record, progress)
-    doc["result"] = record.result
-    return JobStatus.model_validate(doc)
+    """The job with its result document (when it has one)."""
+    return JobStatus(**dict(JobSummary.of(record, progress)), result=record.result)
 
 
 def parse_scenario(raw: bytes, settings: Settings) -> Scenario:
@@ -172,7 +146,7 @@ async def submit_plan(request: Request, response: Response, manager: ManagerDep,
             responses={**_AUTH})
 async def list_plans(
     manager: ManagerDep, store: StoreDep,
-    status: Annotated[JobStatusName | None, Query(description="Only jobs in this state.")] = None,
+    status: Annotated[JobState | None, Query(description="Only jobs in this state.")] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     offset: Annotated[int, Query(ge=0, le=1_000_000_000)] = 0,
 ) -> JobList:
@@ -182,8 +156,7 @@ async def list_plans(
     jobs = []
     for record in records:
         live = manager.live(record.id)
-        progress = live.progress if live is not None else record.progress
-        jobs.append(JobSummary.model_validate(summary_of(record, progress)))
+        jobs.append(JobSummary.of(record, live.progress if live is not None else None))
     return JobList(jobs=jobs, total=total, limit=limit, offset=offset)
 
 
@@ -208,7 +181,7 @@ async def cancel_plan(job_id: JobId, manager: ManagerDep) -> JobStatus:
     return status_of(record, record.progress)
 
 
-#: One event of GET /plan/{id}/events; ``data`` is JSON (JobSummary or ProgressInfo).
+#: One event of GET /plan/{id}/events; ``data`` is JSON (JobSummary or Progress).
 _SSE_EVENT: dict[str, Any] = {
     "type": "object",
     "required": ["event", "data"],
@@ -219,34 +192,45 @@ _SSE_EVENT: dict[str, Any] = {
         "retry": {"type": "integer", "minimum": 0},
     },
 }
+#: Seconds between two comment lines on an idle stream (keeps proxies from closing it).
+SSE_PING_S = 15
 
 
-class EventStream(StreamingResponse):
+class EventStream(EventSourceResponse):
     media_type = "text/event-stream"
 
 
-def _sse(event: str, data: Any, event_id: str | None = None) -> str:
-    lines = [f"event: {event}"]
-    if event_id is not None:
-        lines.append(f"id: {event_id}")
-    lines.append(f"data: {json.dumps(data, separators=(',', ':'), default=str)}")
-    return "\n".join(lines) + "\n\n"
+def _summary_event(kind: str, record: JobRecord, progress: dict[str, Any] | None
+                   ) -> ServerSentEvent:
+    return ServerSentEvent(event=kind,
+                           data=JobSummary.of(record, progress).model_dump_json())
+
+
+def _progress_event(report: dict[str, Any]) -> ServerSentEvent:
+    progress = Progress.model_validate(report)
+    return ServerSentEvent(event="progress", id=str(progress.generation),
+                           data=progress.model_dump_json())
 
 
 @router.get(
     "/plan/{job_id}/events", response_class=EventStream, operation_id="plan_events",
     summary="Follow a job (SSE)",
     responses={
-        200: {"description": "`text/event-stream`: a `status` event (JobSummary), `progress` "
-                             "events (ProgressInfo, id = generation), and a final `end` event "
-                             "(JobSummary), after which the stream closes.",
+        200: {"description": "`text/event-stream`: a `status` event at once (JobSummary: "
+                             "the job as it is), then its latest `progress` (Progress, id = "
+                             "generation) when it has one; while the job is active, another "
+                             "`status` event when it starts running and `progress` events as it "
+                             "plans; a final `end` event (JobSummary) when it reaches a final "
+                             "state, after which the stream closes (at once for a finished "
+                             "job). A comment line every 15 s keeps idle proxies from closing "
+                             "the stream.",
               "content": {"text/event-stream": {"schema": _SSE_EVENT}}},
         **{code: {"description": doc["description"], "content": {"application/json": {
             "schema": {"$ref": "#/components/schemas/ErrorMessage"}}}}
            for code, doc in {**_AUTH, **_NOT_FOUND}.items()},
     },
 )
-async def plan_events(job_id: JobId, request: Request, manager: ManagerDep) -> EventStream:
+async def plan_events(job_id: JobId, manager: ManagerDep) -> EventStream:
     queue = manager.subscribe(job_id)  # before the snapshot, so no event falls in between
     try:
         record, progress = await manager.get(job_id)
@@ -255,52 +239,33 @@ async def plan_events(job_id: JobId, request: Request, manager: ManagerDep) -> E
             manager.unsubscribe(job_id, queue)
         raise
 
-    def summary(record: JobRecord, progress: dict[str, Any] | None) -> dict[str, Any]:
-        return JobSummary.model_validate(summary_of(record, progress)).model_dump(mode="json")
-
-    async def stream() -> AsyncIterator[str]:
+    async def stream() -> AsyncIterator[ServerSentEvent]:
         try:
-            yield _sse("status", summary(record, progress))
+            yield _summary_event("status", record, progress)
+            last = progress if progress is not None else record.progress
+            if last and "generation" in last:
+                yield _progress_event(last)
             if queue is None:
-                yield _sse("end", summary(record, progress))
+                yield _summary_event("end", record, progress)
                 return
-            idle = 0.0
             while not manager.closing.is_set():
                 try:
-                    kind, payload = await asyncio.wait_for(queue.get(), 1.0)
+                    event = await asyncio.wait_for(queue.get(), 1.0)
                 except TimeoutError:
-                    idle += 1.0
-                    if idle >= 15.0:
-                        idle = 0.0
-                        yield ": keep-alive\n\n"
                     continue
-                idle = 0.0
-                if kind == "progress":
-                    yield _sse("progress", _finite(payload), str(payload.get("generation")))
-                else:
-                    doc = summary_of(_record_from_view(payload), None)
-                    doc["progress"] = _progress(payload.get("progress"))
-                    yield _sse(kind, JobSummary.model_validate(doc).model_dump(mode="json"))
-                    if kind == "end":
-                        return
-            yield _sse("end", summary(*(await manager.get(job_id))))
+                if event.kind == "progress" and event.progress is not None:
+                    yield _progress_event(event.progress)
+                    continue
+                yield _summary_event(event.kind, event.record, event.progress)
+                if event.kind == "end":
+                    return
+            yield _summary_event("end", *(await manager.get(job_id)))
         finally:
             if queue is not None:
                 manager.unsubscribe(job_id, queue)
 
-    return EventStream(stream(), headers={"Cache-Control": "no-store",
-                                          "X-Accel-Buffering": "no"})
-
-
-def _record_from_view(view: dict[str, Any]) -> JobRecord:
-    return JobRecord(
-        id=view["id"], status=view["status"], created_at=view["created_at"],
-        scenario_name=view["scenario"], started_at=view["started_at"],
-        finished_at=view["finished_at"], attempts=view["attempts"], error=view["error"],
-        has_result=view["has_result"],
-    )
-
-
+    return EventStream(stream(), ping=SSE_PING_S,
+                       headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"})
 
 
 # -- missions and uploads --------------------------------------------------------------------------
@@ -365,7 +330,7 @@ async def upload_plan(job_id: JobId, body: UploadRequest, manager: ManagerDep,
     uploader.check(body.endpoint)
     record, _ = await _job(manager, job_id)
     outcome = await uploader.upload(record, body)
-    return UploadResult.model_validate(upload_document(outcome))
+    return UploadResult.of(outcome)
 
 
 @router.get("/plan/{job_id}/uploads", response_model=UploadList, operation_id="plan_uploads",
@@ -374,5 +339,5 @@ async def upload_plan(job_id: JobId, body: UploadRequest, manager: ManagerDep,
 async def plan_uploads(job_id: JobId, manager: ManagerDep, store: StoreDep) -> UploadList:
     await _job(manager, job_id)
     records = await store.list_uploads(job_id)
-    return UploadList(uploads=[UploadResult.model_validate(upload_document(r)) for r in records])
+    return UploadList(uploads=[UploadResult.of(r) for r in records])
 

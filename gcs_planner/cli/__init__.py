@@ -1,5 +1,10 @@
 """The ``gcs-planner`` command. Each sub-command lives in its own module with a
-``register(subparsers)`` function that adds its parser and sets ``handler`` (args -> exit code)."""
+``register(subparsers)`` function that adds its parser and sets ``handler`` (args -> exit code).
+
+Commands of other packages come in through the ``gcs_planner.commands`` entry point group (a
+``register`` function each): the service's ``serve`` is one. The library never imports them, so
+it needs none of their dependencies.
+"""
 
 from __future__ import annotations
 
@@ -7,11 +12,14 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from importlib.metadata import entry_points
 
 from gcs_planner.errors import GcsPlannerError
 
 #: Modules of gcs_planner.cli that add sub-commands, in the order --help lists them.
-COMMAND_MODULES = ("plan", "mission", "serve", "experiment")
+COMMAND_MODULES = ("plan", "mission", "experiment")
+#: Entry point group of the commands other packages add (after the library's own).
+COMMAND_GROUP = "gcs_planner.commands"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,19 +29,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMAND_MODULES:
+        importlib.import_module(f"gcs_planner.cli.{name}").register(subparsers)
+    for point in sorted(entry_points(group=COMMAND_GROUP), key=lambda p: p.name):
+        if point.name in subparsers.choices:
+            continue  # the library's own command wins
         try:
-            module = importlib.import_module(f"gcs_planner.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"gcs_planner.cli.{name}":
-                continue  # that command is not part of this build
-            raise
-        module.register(subparsers)
+            register = point.load()
+        except ImportError as exc:  # a plugin whose dependencies are missing: say so, go on
+            print(f"gcs-planner: command {point.name!r} unavailable: {exc}", file=sys.stderr)
+            continue
+        register(subparsers)
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def main(argv: Sequence[str] | None = None, *,
+         parser: argparse.ArgumentParser | None = None) -> int:
+    """Run one command; a library error is one line on stderr and exit code 1."""
+    args = (parser or build_parser()).parse_args(argv)
     try:
         code: int = args.handler(args)
     except GcsPlannerError as exc:

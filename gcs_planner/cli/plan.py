@@ -43,37 +43,36 @@ def register(subparsers: Any) -> None:
 
 
 class ProgressBar:
-    """A one-line progress bar on a terminal; silent when ``stream`` is not one."""
+    """The run's generations as a tqdm bar on a terminal (with the best path's PLR, kill and
+    state); silent when ``stream`` is not one."""
 
-    def __init__(self, stream: TextIO, width: int = 30) -> None:
-        self.stream = stream
-        self.width = width
-        self.active = stream.isatty()
+    def __init__(self, stream: TextIO) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(file=stream, disable=not stream.isatty(), unit="gen", leave=True,
+                        dynamic_ncols=True)
 
     def __call__(self, progress: Progress) -> None:
-        if not self.active:
+        if self.bar.disable:
             return
-        done = progress.generation / progress.generations
-        filled = int(self.width * done)
         m = progress.metrics
         state = "success" if progress.success else ("feasible" if progress.feasible else
                                                    f"{int(sum_violations(m))} violations")
-        self.stream.write(
-            f"\r[{'#' * filled}{'.' * (self.width - filled)}] {progress.generation}/"
-            f"{progress.generations}  PLR {m['path_length_ratio']:.3f}  kill {m['kill']:.3g}  "
-            f"{state}  {progress.elapsed_s:.2f} s "
-        )
-        self.stream.flush()
+        self.bar.total = progress.generations
+        self.bar.n = progress.generation
+        self.bar.set_postfix_str(f"PLR {m.path_length_ratio or 0:.3f}  kill {m.kill or 0:.3g}"
+                                 f"  {state}", refresh=False)
+        self.bar.refresh()
 
     def close(self) -> None:
-        if self.active:
-            self.stream.write("\n")
-            self.stream.flush()
+        self.bar.close()
 
 
-def sum_violations(metrics: dict[str, float]) -> float:
-    return sum(metrics[k] for k in ("turn_violations", "slope_violations", "terrain_violations",
-                                    "map_violations"))
+def sum_violations(metrics: Any) -> float:
+    """g1 + g2 + g3 + g4 of a result's metrics mapping or a progress report's Metrics."""
+    names = ("turn_violations", "slope_violations", "terrain_violations", "map_violations")
+    values = metrics if isinstance(metrics, dict) else metrics.model_dump()
+    return sum(values[k] or 0 for k in names)
 
 
 def summary(result: PlanResult) -> str:

@@ -101,50 +101,14 @@ def read_records(path: Path) -> list[dict[str, Any]]:
     return records
 
 
-class ProgressBar:
-    """A one-line progress bar on a terminal, or a line every 5 % otherwise."""
+def progress_bar(total: int, stream: TextIO | None = None) -> Any:
+    """A tqdm bar of finished runs: live on a terminal, a line every 5 % otherwise."""
+    from tqdm import tqdm
 
-    def __init__(self, total: int, *, stream: TextIO | None = None, width: int = 30,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        self.total = max(total, 0)
-        self.stream = stream if stream is not None else sys.stderr
-        self.width = width
-        self.clock = clock
-        self.t0 = clock()
-        self.done = 0
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._last_step = -1
-
-    @staticmethod
-    def _clock_text(seconds: float) -> str:
-        seconds = max(0, round(seconds))
-        return f"{seconds // 60}:{seconds % 60:02d}"
-
-    def text(self) -> str:
-        frac = self.done / self.total if self.total else 1.0
-        filled = round(frac * self.width)
-        elapsed = self.clock() - self.t0
-        eta = elapsed / self.done * (self.total - self.done) if self.done else float("nan")
-        eta_text = self._clock_text(eta) if self.done else "?"
-        return (f"[{'#' * filled}{'.' * (self.width - filled)}] {self.done}/{self.total} runs "
-                f"{100 * frac:5.1f}%  {self._clock_text(elapsed)} elapsed, ETA {eta_text}")
-
-    def update(self, n: int = 1) -> None:
-        self.done += n
-        if self.tty:
-            self.stream.write("\r" + self.text())
-            self.stream.flush()
-            return
-        step = int(20 * self.done / self.total) if self.total else 20
-        if step != self._last_step:
-            self._last_step = step
-            self.stream.write(self.text() + "\n")
-            self.stream.flush()
-
-    def close(self) -> None:
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
+    out = stream if stream is not None else sys.stderr
+    tty = bool(getattr(out, "isatty", lambda: False)())
+    return tqdm(total=total, file=out, unit="run", dynamic_ncols=tty,
+                mininterval=0.1 if tty else 0, miniters=None if tty else max(1, total // 20))
 
 
 @contextlib.contextmanager
@@ -183,7 +147,7 @@ def run_tasks(tasks: Sequence[Task], out_dir: str | Path, *, workers: int | None
     pending = [t for t in tasks if t.key not in finished]
     pending.sort(key=lambda t: -t.cost)  # longest first: the pool drains evenly
     n_workers = max(1, workers or os.cpu_count() or 1)
-    bar = ProgressBar(len(pending), stream=stream) if progress else None
+    bar = progress_bar(len(pending), stream) if progress else None
     t0 = time.perf_counter()
     if runs_path.exists() and runs_path.stat().st_size:
         with runs_path.open("rb") as tail:

@@ -65,6 +65,7 @@ def fake_plan(scenario: Scenario, *, progress: Callable[[Progress], None] | None
                     "population": scenario.planner.population, "generations": generations},
         success=True, feasible=True, path=path, fixed_points=[], metrics=dict(METRICS),
         convergence={"constraints": 1, "primary": 1, "all": 1},
-        history=[{"generation": g, **METRICS, "violations": 0} for g in range(1, done + 1)],
+        history=[{"generation": g, "path_length_ratio": 1.01, "kill": 0.0, "radar": 3.0,
+                  "altitude": 0.1, "violations": 0} for g in range(1, done + 1)],
         elapsed_s=time.monotonic() - started, stopped_early=stopped,
     )

@@ -69,7 +69,7 @@ def service_env(**settings: Any) -> dict[str, str]:
 
 
 class ServiceProcess:
-    """``gcs-planner serve`` as a subprocess on 127.0.0.1 and a free port."""
+    """``gcs-planner serve`` (as ``python -m api``) in a subprocess on 127.0.0.1, a free port."""
 
     def __init__(self, store: Path, *, log: Path, args: tuple[str, ...] = (),
                  **settings: Any) -> None:
@@ -84,7 +84,7 @@ class ServiceProcess:
     def start(self, timeout: float = 60.0) -> ServiceProcess:
         log = self.log_path.open("ab")
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "gcs_planner", "serve", "--port", str(self.port),
+            [sys.executable, "-m", "api", "--port", str(self.port),
              "--store", str(self.store), *self.args],
             cwd=ROOT, env=service_env(**self.settings), stdout=log, stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL, start_new_session=True,

@@ -78,12 +78,15 @@ def test_progress_is_streamed_as_server_sent_events_until_the_end(client: Any) -
     assert events[-1][1]["status"] == "succeeded"
 
 
-def test_the_events_of_a_finished_job_are_its_state_and_the_end(client: Any) -> None:
+def test_the_events_of_a_finished_job_are_its_state_its_last_progress_and_the_end(
+        client: Any) -> None:
     job = submit(client, small_scenario())
     wait_status(client, job["id"], ("succeeded",))
     response = client.get(f"/plan/{job['id']}/events")
-    assert [line for line in response.text.splitlines() if line.startswith("event:")] == [
-        "event: status", "event: end"]
+    lines = response.text.splitlines()
+    assert [line for line in lines if line.startswith("event:")] == [
+        "event: status", "event: progress", "event: end"]
+    assert "id: 10" in lines  # the last generation of 10
 
 
 def test_cancelling_a_running_job_stops_it_within_a_second(client: Any) -> None:

@@ -122,7 +122,7 @@ def test_store_urls_name_sqlite_files_and_nothing_else(tmp_path: Path) -> None:
     ("tcp:LocalHost:5760", ["localhost"], True),
     ("tcp:sitl:5760", ["sitl:5760"], True),
     ("tcp:sitl:5761", ["sitl:5760"], False),
-    ("udpout:[::1]:14550", ["::1"], True),
+    ("udpout:[::1]:14550", ["::1"], False),  # pymavlink opens IPv4 sockets only
     ("udpout:192.168.1.20:14550", ["192.168.1.0/24"], True),
     ("udpout:localhost.evil.com:14550", ["localhost"], False),
     ("udpout:127.0.0.1:14550", [], False),

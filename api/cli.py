@@ -1,5 +1,10 @@
 """``gcs-planner serve``: the planning service (SPEC §6) under uvicorn.
 
+The library's CLI does not know this command: the service contributes it through the
+``gcs_planner.commands`` entry point (pyproject.toml), so that the library never imports the
+service and needs none of its dependencies. ``python -m api`` runs the same command without the
+installed entry point.
+
 Settings come from the environment (``GCS_`` prefix, see docs/service.md); flags given here win.
 ``--with-mock-autopilot`` also starts the loopback mock autopilot, so that a newcomer can plan and
 upload end to end without a simulator: upload to ``udpout:127.0.0.1:14550``.
@@ -14,6 +19,7 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from typing import Any
 
 from gcs_planner.errors import GcsPlannerError
@@ -80,9 +86,14 @@ def start_mock_autopilot(listen: str, flavour: str = "ardupilot") -> subprocess.
 
 
 def run(args: argparse.Namespace) -> int:
-    import uvicorn
+    try:
+        import uvicorn
 
-    from api.main import create_app
+        from api.main import create_app
+    except ModuleNotFoundError as exc:
+        raise GcsPlannerError(
+            f"the service needs {exc.name}: install it with pip install 'gcs-planner[service]'"
+        ) from None
 
     logging.basicConfig(level=args.log_level.upper(),
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
@@ -114,3 +125,12 @@ def run(args: argparse.Namespace) -> int:
             if mock.poll() is None:
                 mock.kill()
                 mock.wait(5)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m api [serve flags]``: the serve command on its own."""
+    from gcs_planner.cli import main as cli_main
+
+    parser = argparse.ArgumentParser(prog="gcs-planner")
+    register(parser.add_subparsers(dest="command", required=True))
+    return cli_main(["serve", *(sys.argv[1:] if argv is None else argv)], parser=parser)
