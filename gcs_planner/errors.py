@@ -22,6 +22,11 @@ class TerrainError(GcsPlannerError, ValueError):
     """The terrain was asked for a height where it has none."""
 
 
+class TerrainAccessError(GcsPlannerError, PermissionError):
+    """A terrain file lies outside the directory it must be read from (an absolute path, ``..``
+    or a symlink): refused before it is opened."""
+
+
 class PlanningError(GcsPlannerError):
     """The planner could not run (not: it ran and found no feasible path; that is a result)."""
 

@@ -17,11 +17,17 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    PrivateAttr,
+    SerializationInfo,
+    SerializerFunctionWrapHandler,
     ValidationError,
+    ValidationInfo,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
+from gcs_planner import dem
 from gcs_planner.errors import ScenarioError
 from gcs_planner.geometry import point_zone_distance, vertical_weight
 
@@ -114,14 +120,41 @@ class FlatTerrain(_Strict):
 
 
 class GeotiffTerrain(_Strict):
+    """A real elevation raster (metres AMSL, any CRS), resampled onto SPEC §1's grid for the
+    scenario's ``geo`` and ``bounds`` (gcs_planner.dem). ``path`` is relative to the scenario
+    file (it is made absolute when the file is loaded, so a result names the DEM it used); in
+    the service it names a file in the terrain directory."""
+
     kind: Literal["geotiff"]
-    path: str
+    path: Annotated[str, Field(min_length=1, max_length=dem.MAX_PATH_CHARS)]
+    band: Annotated[int, Field(ge=1)] = 1
+    _file: dem.DemFile | None = PrivateAttr(None)
+    _files: dem.TerrainFiles | None = PrivateAttr(None)
+    _frame: tuple[Geo, Bounds] | None = PrivateAttr(None)
 
     @model_validator(mode="after")
-    def _not_yet(self) -> GeotiffTerrain:
-        raise ValueError(
-            "terrain kind 'geotiff' is not supported yet; use 'shekel', 'grid' or 'flat'"
-        )
+    def _locate(self, info: ValidationInfo) -> GeotiffTerrain:
+        files = (info.context or {}).get("terrain_files")
+        located = dem.locate(self.path, files)
+        if located is not None and files is not None and not files.confined:
+            object.__setattr__(self, "path", str(located.path))
+        self._file, self._files = located, files
+        return self
+
+    def grid(self) -> dem.DemGrid:
+        """The resampled grid (cached per file content, band, geo and bounds); a DEM that
+        cannot serve raises ScenarioError naming the field."""
+        if self._file is None:
+            raise ScenarioError("terrain.path", f"{self.path!r} is relative, and the scenario "
+                                "was not read from a file it could be relative to: load it "
+                                "with load_scenario(file), or give an absolute path")
+        if self._frame is None:
+            raise ScenarioError("terrain", "a geotiff terrain is resampled for a scenario's "
+                                "geo and bounds: build it from the Scenario")
+        try:
+            return dem.load_grid(self._file, self.band, *self._frame)
+        except dem.DemError as exc:
+            raise ScenarioError(exc.field, exc.message) from None
 
 
 TerrainSpec = Annotated[
@@ -232,6 +265,39 @@ class Scenario(_Strict):
     mission: MissionSettings = Field(default_factory=MissionSettings)
 
     @model_validator(mode="after")
+    def _bind_terrain(self, info: ValidationInfo) -> Scenario:
+        if isinstance(self.terrain, GeotiffTerrain):
+            terrain = self.terrain.model_copy()  # its own copy: the frame is this scenario's
+            terrain._frame = (self.geo, self.bounds)
+            object.__setattr__(self, "terrain", terrain)
+            if info.context is not None and terrain._file is not None:
+                terrain.grid()  # a file given with its directory is read now, errors and all
+        return self
+
+    @property
+    def geo_defaulted(self) -> bool:
+        """True when ``geo`` or its origin was not given: the scenario plans in units, but its
+        place on Earth is only the default (SPEC §6: nothing flies it unless forced)."""
+        return "geo" not in self.model_fields_set or "origin" not in self.geo.model_fields_set
+
+    @property
+    def terrain_files(self) -> dem.TerrainFiles | None:
+        """Where this scenario's geotiff path was looked up (None: nowhere, or no geotiff)."""
+        return self.terrain._files if isinstance(self.terrain, GeotiffTerrain) else None
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler,
+              info: SerializationInfo) -> dict[str, Any]:
+        # A defaulted geo (or origin) is left out, so that reading the document back knows it
+        # was defaulted; every other default is written out.
+        data: dict[str, Any] = handler(self)
+        if "geo" not in self.model_fields_set:
+            data.pop("geo", None)
+        elif "origin" not in self.geo.model_fields_set and isinstance(data.get("geo"), dict):
+            data["geo"].pop("origin", None)
+        return data
+
+    @model_validator(mode="after")
     def _check_geometry(self) -> Scenario:
         # checks that need the terrain's heights (vias against kill zones) are made when the
         # route is built: see check_vias
@@ -259,18 +325,22 @@ class Scenario(_Strict):
         return self
 
     @classmethod
-    def from_json(cls, text: str | bytes) -> Scenario:
+    def from_json(cls, text: str | bytes, *,
+                  terrain_files: dem.TerrainFiles | None = None) -> Scenario:
         """Parse a scenario document; errors become one ScenarioError naming the field."""
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise ScenarioError("", f"not valid JSON: {exc}") from None
-        return cls.from_dict(data)
+        return cls.from_dict(data, terrain_files=terrain_files)
 
     @classmethod
-    def from_dict(cls, data: Any) -> Scenario:
+    def from_dict(cls, data: Any, *, terrain_files: dem.TerrainFiles | None = None) -> Scenario:
+        """Validate a scenario document. ``terrain_files`` says where a relative geotiff path
+        is (and, confined, that nothing outside that directory may be read)."""
+        context = None if terrain_files is None else {"terrain_files": terrain_files}
         try:
-            return cls.model_validate(data)
+            return cls.model_validate(data, context=context)
         except ValidationError as exc:
             raise scenario_error_from(exc) from None
 
@@ -278,7 +348,7 @@ class Scenario(_Strict):
         """A copy with some planner settings replaced, validated like the original."""
         data = self.model_dump(mode="json")
         data["planner"].update({k: v for k, v in changes.items() if v is not None})
-        return Scenario.from_dict(data)
+        return Scenario.from_dict(data, terrain_files=self.terrain_files)
 
 
 class HeightField(Protocol):
@@ -344,4 +414,4 @@ def load_scenario(path: str | Path) -> Scenario:
         text = Path(path).read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError("", f"cannot read {path}: {exc.strerror}") from None
-    return Scenario.from_json(text)
+    return Scenario.from_json(text, terrain_files=dem.TerrainFiles(Path(path).absolute().parent))

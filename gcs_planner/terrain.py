@@ -121,4 +121,7 @@ def terrain_from_spec(spec: ShekelTerrain | GridTerrain | FlatTerrain | object) 
         return Grid(spec.origin, spec.spacing, spec.heights)
     if isinstance(spec, FlatTerrain):
         return Flat(spec.height)
+    if getattr(spec, "kind", None) == "geotiff":  # a DEM resampled onto a grid (gcs_planner.dem)
+        grid = spec.grid()  # type: ignore[attr-defined]
+        return Grid(grid.origin, grid.spacing, grid.heights)
     raise TerrainError(f"unsupported terrain {spec!r}")
