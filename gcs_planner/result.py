@@ -175,7 +175,11 @@ class ResultDocument(BaseModel):
     verification: Verification | None = Field(
         None, description="The dense check of the path (null: not checked).")
     input: Scenario = Field(description="The scenario as planned, defaults filled in "
-                            "(SPEC §1).")
+                            "(SPEC §1; a geo or geo.origin the scenario did not give is left "
+                            "out, so reading it back still knows).")
+    geo_defaulted: bool = Field(
+        False, description="The scenario gave no geo origin: it was planned in units at the "
+        "default origin, which nothing may fly without force (SPEC §6).")
 
 
 @dataclass(frozen=True)
@@ -220,6 +224,7 @@ class PlanResult:
             "elapsed_s": self.elapsed_s,
             "stopped_early": self.stopped_early,
             "input": self.scenario,
+            "geo_defaulted": self.scenario.geo_defaulted,
         }
         for name in ("verification", "flyable", "unflyable_reasons"):
             if getattr(self, name) is not None:

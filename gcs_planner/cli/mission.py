@@ -74,7 +74,13 @@ def run_mission(args: argparse.Namespace) -> int:
     from gcs_planner.mission import build_mission, export_mission
     from gcs_planner.result import load_result
 
-    mission = build_mission(load_result(args.result))
+    result = load_result(args.result)
+    mission = build_mission(result)
+    if result.scenario.geo_defaulted:
+        origin = result.scenario.geo.origin
+        print(f"gcs-planner mission: warning: the scenario gives no geo origin, so this mission "
+              f"sits at the default one ({origin.lat}, {origin.lon}); it is not a place to fly "
+              "(upload refuses it without --force)", file=sys.stderr)
     _write(export_mission(mission, args.format), args.output)
     return 0
 
