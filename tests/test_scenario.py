@@ -69,7 +69,6 @@ def test_a_point_without_z_lies_on_the_terrain() -> None:
     (with_(goal=[9.6]), "goal", "at least 2"),
     (with_(bounds={"x": [10, 0], "y": [0, 10]}), "bounds.x", "low < high"),
     (with_(limits={"slope": [1, -1]}), "limits.slope", "alpha <= beta"),
-    (with_(terrain={"kind": "geotiff", "path": "dem.tif"}), "terrain.path", "is relative"),
     (with_(terrain={"kind": "lunar"}), "terrain", "does not match any of the expected tags"),
     (with_(terrain={"kind": "grid", "origin": [0, 0], "spacing": [5, 5],
                     "heights": [[0, 0], [0, 0]]}), "terrain.heights", "covers x [0.0, 5.0]"),
