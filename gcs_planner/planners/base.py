@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
-from typing import Any, Protocol
+from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -368,7 +368,6 @@ class RunOutcome:
     initial_s: float  # the steps of generation 0 (the initial population, seeds)
     steps_s: float  # the later steps
     elapsed_s: float  # the whole run, polish included
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def stopped_early(self) -> bool:

@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs_planner.evaluation import Problem, turn_violated
+from gcs_planner.geometry import segments_clear_of_zones
 from gcs_planner.verification import terrain_resolution
 
 FloatArray = NDArray[np.float64]
@@ -67,31 +68,11 @@ def chords_clear(problem: Problem, a: FloatArray, b: FloatArray, keep: Clearance
 
 def zones_clear(problem: Problem, a: FloatArray, b: FloatArray, margin: float) -> BoolArray:
     """Whether each chord a -> b (n, 3) keeps ``margin`` from every kill zone, by the exact
-    point-to-segment distance (3-D for balls, horizontal for cylinders), as (n, K) arrays of
-    components."""
+    point-to-segment distance (3-D for balls, horizontal for cylinders)."""
     m = problem.n_missiles
-    reach = problem.threat_radius[:m] + margin
-    # only the zones that reach the box around all the chords
-    lo = np.minimum(a[:, :2].min(axis=0), b[:, :2].min(axis=0))
-    hi = np.maximum(a[:, :2].max(axis=0), b[:, :2].max(axis=0))
-    centre = problem.threat_centre[:m]
-    near = np.flatnonzero(np.all((centre[:, :2] >= lo - reach[:, None])
-                                 & (centre[:, :2] <= hi + reach[:, None]), axis=1))
-    if near.size == 0:
-        return np.ones(len(a), dtype=bool)
-    c = centre[near]
-    w = problem.threat_vertical_weight[near][None, :]
-    reach2 = (reach[near] ** 2)[None, :]
-    d = b - a
-    apx = c[None, :, 0] - a[:, None, 0]
-    apy = c[None, :, 1] - a[:, None, 1]
-    apz = (c[None, :, 2] - a[:, None, 2]) * w
-    dot = apx * d[:, None, 0] + apy * d[:, None, 1] + apz * d[:, None, 2]
-    dd = (d[:, 0] ** 2 + d[:, 1] ** 2)[:, None] + w * (d[:, 2] ** 2)[:, None]
-    t = np.clip(dot / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    gap2 = apx * apx + apy * apy + apz * apz - t * (2.0 * dot - t * dd)
-    out: BoolArray = np.all(gap2 > reach2, axis=1)
-    return out
+    return segments_clear_of_zones(a, b, problem.threat_centre[:m],
+                                   problem.threat_vertical_weight[:m],
+                                   problem.threat_radius[:m] + margin)
 
 
 def _terrain_clear(problem: Problem, a: FloatArray, b: FloatArray, h: FloatArray,
