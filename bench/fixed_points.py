@@ -139,7 +139,7 @@ def figure(path: Path) -> None:
         for m in scenario.missiles:
             ax.add_patch(plt.Circle((m.at[0], m.at[1]), m.radius, color="tab:red", alpha=0.35,
                                     lw=0))
-        space = FreeSpace.from_problem(problem)
+        space = FreeSpace.of(scenario, problem)
         detour = shortest_free_path(space, problem.start, problem.goal)
         if detour is not None:
             ax.plot(*detour.vertices.T, "k:", lw=1, label="shortest free path")

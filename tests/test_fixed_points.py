@@ -53,7 +53,7 @@ def walls(centres: list[list[float]], shape: str = "cylinder",
 
 def space_of(scenario: Scenario) -> tuple[FreeSpace, Problem]:
     problem = Problem.from_scenario(scenario)
-    return FreeSpace.from_problem(problem), problem
+    return FreeSpace.of(scenario, problem), problem
 
 
 # --- the crowdedness test ------------------------------------------------------------------
@@ -130,7 +130,7 @@ def test_the_if_lies_in_free_space_and_both_legs_satisfy_the_restriction(name: s
     scenario = load_scenario(f"scenarios/{name}.json")
     problem = Problem.from_scenario(scenario)
     route = plan_route(scenario, problem)
-    space = FreeSpace.from_problem(problem)
+    space = FreeSpace.of(scenario, problem)
     assert route.automatic == (False, True, False)
     (fixed,) = route.fixed_points
     centres = problem.threat_centre[:problem.n_missiles, :2]
@@ -313,7 +313,7 @@ def test_a_leg_crowded_at_both_ends_gets_an_if_at_each_and_plans_its_last_half_b
     scenario = flat(walls(ring(START, 0, 100) + ring(GOAL, 180, 100)))
     problem = Problem.from_scenario(scenario)
     route = plan_route(scenario, problem)
-    space = FreeSpace.from_problem(problem)
+    space = FreeSpace.of(scenario, problem)
     first, second = route.fixed_points
     assert np.hypot(*(first[:2] - START)) < 2.0 and np.hypot(*(second[:2] - GOAL)) < 2.0
     for a, b in zip(route.points[:-1], route.points[1:], strict=True):

@@ -10,6 +10,7 @@ import numpy as np
 
 from gcs_planner.errors import ScenarioError
 from gcs_planner.evaluation import Problem
+from gcs_planner.fixed_points.columns import KillZones
 from gcs_planner.fixed_points.detour import shortest_free_path, split_points
 from gcs_planner.fixed_points.space import FloatArray, FreeSpace, is_crowded, restriction_met
 from gcs_planner.scenario import Scenario, check_vias, resolve_point
@@ -157,8 +158,8 @@ class Cuts:
     from_goal: tuple[bool, ...] = (False,)
 
 
-def automatic_points(problem: Problem, a: FloatArray, b: FloatArray,
-                     space: FreeSpace) -> Cuts:
+def automatic_points(problem: Problem, a: FloatArray, b: FloatArray, space: FreeSpace,
+                     zones: KillZones) -> Cuts:
     """The IFs to insert between fixed points ``a`` and ``b``: none when the leg a -> b meets the
     restriction, none when neither end is crowded (nothing an IF at an end is meant to fix),
     otherwise the cuts of :func:`split_points` on the shortest free path, each
@@ -174,8 +175,7 @@ def automatic_points(problem: Problem, a: FloatArray, b: FloatArray,
     detour = shortest_free_path(space, a, b)
     if detour is None:
         return none
-    m = slice(0, problem.n_missiles)
-    keep_out = (problem.threat_centre[m, :2], problem.threat_radius[m] + detour.clearance / 2)
+    keep_out = (zones.centre[:, :2], zones.radius + detour.clearance / 2)
     cuts = split_points(detour, keep_out=keep_out)
     if not cuts:
         return none
@@ -222,14 +222,16 @@ def plan_route(scenario: Scenario, problem: Problem) -> Route:
     lengths: list[float] = []
     regions: list[FloatArray] = []
     backwards: list[bool] = []
-    space = FreeSpace.from_problem(problem) if scenario.planner.auto_fixed_points else None
+    zones = KillZones.of(scenario, problem)
+    space = (FreeSpace.build(problem, zones, scenario.limits.clearance.terrain)
+             if scenario.planner.auto_fixed_points else None)
     for k in range(1, len(user)):
         if space is None:
             lengths.append(float(np.hypot(*(user[k, :2] - user[k - 1, :2]))))
             regions.append(np.full((2, 2), np.nan))
             backwards.append(False)
         else:
-            cuts = automatic_points(problem, user[k - 1], user[k], space)
+            cuts = automatic_points(problem, user[k - 1], user[k], space, zones)
             points.extend(cuts.points)
             headings.extend(cuts.headings)
             automatic.extend([True] * len(cuts.points))

@@ -1,16 +1,17 @@
 """Free space of the mission space by columns (x, y), and the sweeps that ask whether a path
 monotone along a direction gets through it.
 
-A column is blocked when no altitude of the mission space is usable there: a kill zone covers it
-from the terrain to the ceiling (every cylinder, and a ball tall enough), or the terrain itself
-reaches the ceiling. Radars are never obstacles (their risk is a preference, not a
-constraint), and neither are balls the UAV can fly over.
+A column is blocked (SPEC §2.13) when the union of all kill zones there, each widened by
+``limits.clearance.zones``, together with the terrain plus ``limits.clearance.terrain``, leaves no
+usable altitude below the ceiling (:mod:`.columns`): a wall may be built of many overlapping zones,
+cylinders or balls, none of which spans the column alone. Radars are never obstacles (their risk
+is a preference, not a constraint), and neither are balls the UAV can fly over or under.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -18,7 +19,14 @@ from numpy.typing import NDArray
 
 from gcs_planner.encoding import RotatedFrame
 from gcs_planner.evaluation import Problem
-from gcs_planner.terrain import Flat, Grid, Shekel
+from gcs_planner.fixed_points.columns import (
+    KillZones,
+    Raster,
+    free_intervals,
+    terrain_may_reach,
+    zone_spans,
+)
+from gcs_planner.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -41,57 +49,37 @@ class FreeSpace:
     blocked: BoolArray  # (ny, nx), [j, i]
 
     @classmethod
-    def from_problem(cls, problem: Problem, *, cells: int = RASTER_CELLS) -> FreeSpace:
-        """Rasterise ``problem``'s hard obstacles (kill zones that reach the ceiling, terrain at
-        the ceiling). A map without any has no blocked column, found without a raster."""
+    def of(cls, scenario: Scenario, problem: Problem, *, cells: int = RASTER_CELLS) -> FreeSpace:
+        """The blocked columns of ``scenario`` (SPEC §2.13): its kill zones widened by
+        ``limits.clearance.zones``, its terrain plus ``limits.clearance.terrain``."""
+        return cls.build(problem, KillZones.of(scenario, problem),
+                         scenario.limits.clearance.terrain, cells=cells)
+
+    @classmethod
+    def build(cls, problem: Problem, zones: KillZones, terrain_clearance: float, *,
+              cells: int = RASTER_CELLS) -> FreeSpace:
+        """Rasterise the columns that the union of ``zones`` and the terrain plus
+        ``terrain_clearance`` leave no usable altitude below the ceiling. A column is blocked
+        only when its top is taken, by a cylinder, a ball reaching above the ceiling, or the
+        terrain: a map without any of these has no blocked column, found without a raster."""
         b = problem.bounds
-        width, height = b[0, 1] - b[0, 0], b[1, 1] - b[1, 0]
+        longer = float(max(b[0, 1] - b[0, 0], b[1, 1] - b[1, 0]))
         z_lo, z_hi = float(b[2, 0]), float(b[2, 1])
-        missiles = slice(0, problem.n_missiles)
-        centre = problem.threat_centre[missiles]
-        radius = problem.threat_radius[missiles]
-        cylinder = problem.threat_vertical_weight[missiles] == 0
-        # a ball can block a column only if it reaches the ceiling
-        hard = cylinder | (centre[:, 2] + radius >= z_hi)
-        terrain_high = _terrain_may_reach(problem, z_hi)
-        step = max(width, height) / cells
-        if hard.any():  # 4 cells across the smallest zone, within MAX_RASTER_CELLS
-            step = max(min(step, float(radius[hard].min()) / 4),
-                       max(width, height) / MAX_RASTER_CELLS)
-        nx = round(width / step) + 1
-        ny = round(height / step) + 1
-        dx, dy = width / (nx - 1), height / (ny - 1)
-        blocked = np.zeros((ny, nx), dtype=bool)
-        if not (hard.any() or terrain_high):
-            return cls(float(b[0, 0]), float(b[1, 0]), dx, dy, blocked)
-        xs = b[0, 0] + dx * np.arange(nx)
-        ys = b[1, 0] + dy * np.arange(ny)
-        ground = None
-        if terrain_high or (hard & ~cylinder).any():
-            ground = problem.terrain.height_clamped(*np.meshgrid(xs, ys))
-            if terrain_high:
-                blocked |= ground >= z_hi
-        if hard.any():
-            c, r, cyl = centre[hard], radius[hard], cylinder[hard]
-            # each zone's window of nodes, all zones at once
-            half = math.ceil(float(r.max()) / min(dx, dy)) + 1
-            offsets = np.arange(-half, half + 1)
-            ci = np.rint((c[:, 0] - b[0, 0]) / dx).astype(np.int64)
-            cj = np.rint((c[:, 1] - b[1, 0]) / dy).astype(np.int64)
-            ii = np.clip(ci[:, None, None] + offsets[None, None, :], 0, nx - 1)
-            jj = np.clip(cj[:, None, None] + offsets[None, :, None], 0, ny - 1)
-            ii, jj = np.broadcast_arrays(ii, jj)
-            rho2 = (xs[ii] - c[:, 0, None, None]) ** 2 + (ys[jj] - c[:, 1, None, None]) ** 2
-            inside = rho2 <= (r**2)[:, None, None]
-            if ground is not None:
-                # a ball blocks a column when its chord there spans the terrain to the ceiling
-                half_chord = np.sqrt(np.maximum(r[:, None, None] ** 2 - rho2, 0.0))
-                floor = np.maximum(ground[jj, ii], z_lo)
-                spans = ((c[:, 2, None, None] - half_chord <= floor)
-                         & (c[:, 2, None, None] + half_chord >= z_hi))
-                inside &= cyl[:, None, None] | spans
-            blocked[jj[inside], ii[inside]] = True
-        return cls(float(b[0, 0]), float(b[1, 0]), dx, dy, blocked)
+        takes_top = zones.cylinder | (zones.centre[:, 2] + zones.radius > z_hi)
+        terrain_high = terrain_may_reach(problem, z_hi - terrain_clearance)
+        step = longer / cells
+        if takes_top.any():  # 4 cells across the smallest zone, within MAX_RASTER_CELLS
+            step = max(min(step, float(zones.radius.min()) / 4), longer / MAX_RASTER_CELLS)
+        raster = Raster.over(b, step)
+        shape = (raster.ny, raster.nx)
+        space = cls(raster.x0, raster.y0, raster.dx, raster.dy, np.zeros(shape, dtype=bool))
+        if not (takes_top.any() or terrain_high):
+            return space
+        ground = problem.terrain.height_clamped(*np.meshgrid(raster.xs, raster.ys))
+        free = free_intervals(raster.size, zone_spans(raster, zones),
+                              ground.reshape(-1) + terrain_clearance, z_lo, z_hi,
+                              touching_free=False)
+        return replace(space, blocked=(free.count(raster.size) == 0).reshape(shape))
 
     @cached_property
     def clearance_map(self) -> FloatArray:
@@ -130,29 +118,6 @@ class FreeSpace:
     def point(self, i: IntArray, j: IntArray) -> FloatArray:
         out: FloatArray = np.stack([self.x0 + i * self.dx, self.y0 + j * self.dy], axis=-1)
         return out
-
-
-def _terrain_may_reach(problem: Problem, z_hi: float) -> bool:
-    """Whether the terrain may reach the ceiling somewhere on the map: an exact bound for the
-    terrains of SPEC §1 (for Shekel, each peak's term is bounded over coarse cells), so that a
-    map without high ground is never rasterised."""
-    terrain, b = problem.terrain, problem.bounds
-    if isinstance(terrain, Flat):
-        return terrain.level >= z_hi
-    if isinstance(terrain, Grid):
-        heights = terrain.height(*np.meshgrid(terrain.xs, terrain.ys))
-        return float(heights.max()) >= z_hi  # bilinear: the maximum is at a node
-    if isinstance(terrain, Shekel):
-        n = 41
-        xs = np.linspace(b[0, 0], b[0, 1], n)
-        ys = np.linspace(b[1, 0], b[1, 1], n)
-        gx, gy = np.meshgrid(xs, ys)
-        half_diagonal = math.hypot(xs[1] - xs[0], ys[1] - ys[0]) / 2
-        r = np.hypot(gx[..., None] - terrain.a1, gy[..., None] - terrain.a2)
-        near = np.maximum(r - half_diagonal, 0.0)
-        bound = (terrain.scale / (near**2 + terrain.c)).sum(axis=-1)
-        return float(bound.max()) >= z_hi
-    return True  # unknown terrain: look at the raster
 
 
 @dataclass(frozen=True)
