@@ -74,8 +74,86 @@ def example_scenarios() -> dict[str, dict[str, Any]]:
     return {"crowded-start": crowded_start, "crowded-goal": crowded_goal, "vias": vias}
 
 
+def stacks(centres: list[list[float]], terrain: Any, *, radius: float, spacing: float,
+           top: float, base: float = 0.1) -> list[dict[str, Any]]:
+    """Balls of ``radius`` stacked ``spacing`` apart on each of ``centres``, from ``base`` above
+    the terrain there until one reaches above ``top``: a wall up to the ceiling that no single
+    ball spans (each is 2 radius tall), only their union."""
+    out = []
+    for x, y in centres:
+        z = terrain.height_at(x, y) + base
+        while True:
+            out.append({"at": [x, y, round(z, 4)], "radius": radius})
+            if z + radius > top + spacing / 2:
+                break
+            z += spacing
+    return out
+
+
+def ring(centre: list[float], *, radius: float, spacing: float, gap_deg: float | None = None,
+         gap: int = 0) -> list[list[float]]:
+    """Centres on a full circle of ``radius`` round ``centre``, about ``spacing`` apart; the
+    ``gap`` centres nearest the direction ``gap_deg`` (counter-clockwise from +x) left out."""
+    n = math.ceil(2 * math.pi * radius / spacing)
+    angles = 2 * math.pi * np.arange(n) / n
+    if gap_deg is not None:
+        facing = math.radians(gap_deg)
+        off = np.abs((angles - facing + math.pi) % (2 * math.pi) - math.pi)
+        angles = angles[np.argsort(off)[gap:]]
+        angles.sort()
+    return [[round(centre[0] + radius * math.cos(a), 4), round(centre[1] + radius * math.sin(a), 4)]
+            for a in angles]
+
+
+def wall_scenarios() -> dict[str, dict[str, Any]]:
+    """Walls that are unions of many kill zones (docs/fixed-points.md): a cup of stacked balls
+    round the start, a ring of overlapping cylinders round the goal with a gap behind it, both at
+    once (the ring's gap 120 deg off the goal -> start direction, so that the detour stays
+    within the path length preference), a goal enclosed with no way out, and a start inside a
+    zone."""
+    from gcs_planner.scenario import ShekelTerrain
+    from gcs_planner.terrain import terrain_from_spec
+
+    terrain = terrain_from_spec(ShekelTerrain())
+    base = {"version": 1, "bounds": {"x": [0, 10], "y": [0, 10], "z": [0, 1.5]},
+            "terrain": {"kind": "shekel"}}
+    planner = {"waypoints": 15, "dividing_points": 6, "population": 10, "generations": 100,
+               "seed": 1}
+    ball = {"radius": 0.3, "spacing": 0.4, "top": 1.5}
+    docs: dict[str, dict[str, Any]] = {}
+    start, goal = [2.5, 2.5], [9.0, 9.0]
+    docs["wall-cup-start"] = {
+        **base, "name": "wall-cup-start", "start": start, "goal": goal,
+        "missiles": stacks(cup(start, goal, spacing=0.3), terrain, **ball), "planner": planner}
+    start, goal = [1.0, 1.0], [7.5, 7.5]
+    docs["wall-ring-goal"] = {
+        **base, "name": "wall-ring-goal", "start": start, "goal": goal,
+        "missiles": [{"at": c, "radius": 0.25, "shape": "cylinder"} for c in
+                     ring(goal, radius=1.2, spacing=0.3, gap_deg=45, gap=3)],
+        "planner": planner}
+    start, goal = [1.5, 1.5], [8.5, 8.5]
+    docs["wall-both-ends"] = {
+        **base, "name": "wall-both-ends", "start": start, "goal": goal,
+        "missiles": stacks(cup(start, goal, radius=1.0, spacing=0.3), terrain, **ball)
+        + [{"at": c, "radius": 0.25, "shape": "cylinder"} for c in
+           ring(goal, radius=1.0, spacing=0.3, gap_deg=225 + 120, gap=3)],
+        "planner": planner}
+    start, goal = [1.0, 1.0], [7.5, 7.5]
+    docs["enclosed-goal"] = {
+        **base, "name": "enclosed-goal", "start": start, "goal": goal,
+        "missiles": stacks(ring(goal, radius=1.2, spacing=0.3), terrain,
+                           **ball), "planner": planner}
+    paper = json.loads((ROOT / "scenarios" / "paper-30.json").read_text(encoding="utf-8"))
+    inside = paper["missiles"][4]["at"]
+    docs["start-in-zone"] = {
+        **base, "name": "start-in-zone", "start": [inside[0] + 0.1, inside[1]],
+        "goal": [9.6, 9.6], "missiles": paper["missiles"], "radars": paper["radars"],
+        "planner": planner}
+    return docs
+
+
 def write_scenarios(directory: Path) -> None:
-    for name, doc in example_scenarios().items():
+    for name, doc in {**example_scenarios(), **wall_scenarios()}.items():
         Scenario.from_dict(doc)  # valid
         path = directory / f"{name}.json"
         path.write_text(format_document(doc) + "\n", encoding="utf-8")

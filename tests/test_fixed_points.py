@@ -319,3 +319,74 @@ def test_a_leg_crowded_at_both_ends_gets_an_if_at_each_and_plans_its_last_half_b
     for a, b in zip(route.points[:-1], route.points[1:], strict=True):
         assert restriction_met(space, a, b)
     assert route.backwards[0] is False and route.backwards[-1] is True
+
+
+# --- columns blocked by unions of zones (SPEC §2.13) ------------------------------------------
+
+
+def balls(*centres: list[float], radius: float = 0.4) -> list[dict[str, Any]]:
+    return [{"at": c, "radius": radius} for c in centres]
+
+
+def column_blocked(scenario: Scenario, x: float, y: float) -> bool:
+    space, _ = space_of(scenario)
+    return bool(space.blocked_at(np.array([[x, y]]))[0])
+
+
+def no_clearance(**zones_and_terrain: float) -> dict[str, Any]:
+    return {"clearance": {"terrain": 0.0, "zones": 0.0, **zones_and_terrain}}
+
+
+def test_a_column_is_blocked_by_stacked_balls_none_of_which_spans_it_alone() -> None:
+    # ground 0.1, ceiling 1.5: balls of radius 0.4 (0.8 tall) at 0.3, 0.9 and 1.4 overlap
+    stack = balls([5.0, 5.0, 0.3], [5.0, 5.0, 0.9], [5.0, 5.0, 1.4])
+    assert column_blocked(flat(stack), 5.0, 5.0)
+    for k in range(3):
+        assert not column_blocked(flat(stack[:k] + stack[k + 1:]), 5.0, 5.0)
+        assert not column_blocked(flat([stack[k]]), 5.0, 5.0)
+
+
+def test_a_column_stays_open_where_stacked_balls_leave_a_gap_between_them() -> None:
+    # 0.4 + 0.4 < 1.0: a 0.2 gap between the balls at 0.3 and 1.3 (0.1 once widened by 0.05)
+    assert not column_blocked(flat(balls([5.0, 5.0, 0.3], [5.0, 5.0, 1.3])), 5.0, 5.0)
+
+
+def test_the_zone_clearance_closes_a_gap_narrower_than_twice_itself() -> None:
+    # balls at 0.3 and 1.28 leave 0.18 between them: open without clearance, closed by 2 x 0.1
+    stack = balls([5.0, 5.0, 0.3], [5.0, 5.0, 1.28])
+    assert not column_blocked(flat(stack, limits=no_clearance()), 5.0, 5.0)
+    assert column_blocked(flat(stack, limits=no_clearance(zones=0.1)), 5.0, 5.0)
+
+
+def test_the_terrain_clearance_closes_the_gap_under_a_ball() -> None:
+    # ground 0.1; a ball from 0.15 up past the ceiling: 0.05 free above the ground, less than
+    # a terrain clearance of 0.1
+    hanging = balls([5.0, 5.0, 0.95], radius=0.8)
+    assert not column_blocked(flat(hanging, limits=no_clearance()), 5.0, 5.0)
+    assert column_blocked(flat(hanging, limits=no_clearance(terrain=0.1)), 5.0, 5.0)
+
+
+def test_staggered_balls_block_the_columns_between_their_centres() -> None:
+    # a low ball west of x = 5 and a high one east of it (radius 0.6 once widened): at x = 5
+    # the low one takes up to 0.97, the high one from 0.68 to past the ceiling; x = 4.3 and
+    # 5.7 lie in one ball's footprint only
+    pair = balls([4.8, 5.0, 0.4], [5.2, 5.0, 1.25], radius=0.55)
+    assert column_blocked(flat(pair), 5.0, 5.0)
+    assert not column_blocked(flat(pair), 4.3, 5.0)
+    assert not column_blocked(flat(pair), 5.7, 5.0)
+    assert not column_blocked(flat(pair[:1]), 5.0, 5.0)
+    assert not column_blocked(flat(pair[1:]), 5.0, 5.0)
+
+
+def test_a_cup_of_stacked_balls_round_the_start_crowds_it_and_gets_an_if() -> None:
+    cup = ring(START, 0, 100, radius=1.2, spacing=0.3)
+    stacks = [[x, y, z] for x, y in cup for z in (0.3, 0.75, 1.2, 1.65)]
+    scenario = flat(balls(*stacks, radius=0.3))
+    space, p = space_of(scenario)
+    assert is_crowded(space, p.start, p.goal)
+    route = plan_route(scenario, p)
+    assert route.automatic == (False, True, False)
+    (fixed,) = route.fixed_points
+    gap = np.hypot(*(np.array(cup) - fixed[:2]).T) - (0.3 + 0.05)
+    assert gap.min() > 0.1  # the IF keeps half its path's clearance from every zone
+    assert restriction_met(space, p.start, fixed) and restriction_met(space, fixed, p.goal)

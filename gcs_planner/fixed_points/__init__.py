@@ -15,6 +15,10 @@ into legs, each planned in its own rotated frame (:mod:`gcs_planner.planners.leg
   raster, obstacles inflated by a clearance, then pulled taut) and its cuts
   (:func:`split_points`) into pieces each monotone along its own chord, every heading within
   :data:`MAX_HEADING_DEG` of it (the paper's eta_2 < 90 deg, with a margin).
+- :mod:`.columns`: the free altitude intervals of each column, left by the union of the kill
+  zones (widened by the zone clearance) and the terrain plus its clearance (SPEC §2.13).
+- :mod:`.enclosure`: :func:`obstructions`, the free-space analysis that says when no flyable
+  path can exist, and why ("the goal is enclosed by kill zones missiles[3], ...").
 - :mod:`.route`: :func:`plan_route`, the fixed points of a scenario (vias and, where the
   restriction fails and an end is crowded, IFs), N_w shared among the legs
   (:func:`allocate_waypoints`), and each leg's problem (:meth:`Route.leg_problems`).
@@ -31,6 +35,7 @@ from gcs_planner.fixed_points.detour import (
     shortest_free_path,
     split_points,
 )
+from gcs_planner.fixed_points.enclosure import obstructions
 from gcs_planner.fixed_points.route import (
     IF_HEIGHT,
     Cuts,
@@ -44,6 +49,7 @@ from gcs_planner.fixed_points.route import (
 from gcs_planner.fixed_points.space import FreeSpace, is_crowded, restriction_met
 
 __all__ = ["CLEARANCES", "IF_HEIGHT", "MAX_HEADING_DEG", "Cuts", "Detour", "FreeSpace", "Route",
-           "allocate_waypoints", "automatic_points", "is_crowded", "piece_margin", "plan_route",
+           "allocate_waypoints", "automatic_points", "is_crowded", "obstructions", "piece_margin",
+           "plan_route",
            "restriction_met", "shortest_free_path", "split_points", "through_heading",
            "user_points"]

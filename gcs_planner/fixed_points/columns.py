@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs_planner.evaluation import Problem
+from gcs_planner.geometry import point_zone_distance
 from gcs_planner.scenario import Scenario
 from gcs_planner.terrain import Flat, Grid, Shekel, Terrain
 
@@ -57,10 +58,7 @@ class KillZones:
     def distance(self, points: FloatArray) -> FloatArray:
         """Distance of each point (n, 3) from each zone's centre (n, K): 3-D for balls,
         horizontal for cylinders."""
-        d = points[:, None, :] - self.centre[None, :, :]
-        d[..., 2] *= ~self.cylinder
-        out: FloatArray = np.sqrt((d * d).sum(axis=-1))
-        return out
+        return point_zone_distance(points, self.centre, (~self.cylinder).astype(np.float64))
 
 
 @dataclass(frozen=True)

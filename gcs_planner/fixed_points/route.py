@@ -12,6 +12,7 @@ from gcs_planner.errors import ScenarioError
 from gcs_planner.evaluation import Problem
 from gcs_planner.fixed_points.columns import KillZones
 from gcs_planner.fixed_points.detour import shortest_free_path, split_points
+from gcs_planner.fixed_points.enclosure import obstructions
 from gcs_planner.fixed_points.space import FloatArray, FreeSpace, is_crowded, restriction_met
 from gcs_planner.scenario import Scenario, check_vias, resolve_point
 
@@ -41,6 +42,9 @@ class Route:
     regions: FloatArray | None = None
     #: per leg: planned from its end towards its start (the legs into a crowded goal)
     backwards: tuple[bool, ...] = ()
+    #: why no flyable path can exist (:func:`~gcs_planner.fixed_points.obstructions`); empty
+    #: when nothing of the kind was found
+    obstructions: tuple[str, ...] = ()
 
     @property
     def fixed_points(self) -> FloatArray:
@@ -214,8 +218,12 @@ def through_heading(before: FloatArray, point: FloatArray, after: FloatArray) ->
 def plan_route(scenario: Scenario, problem: Problem) -> Route:
     """The fixed points of ``scenario``: its vias, and where ``planner.auto_fixed_points`` is on,
     the IFs each leg between them needs; then N_w shared among the legs by their lengths (the
-    shortest free path's pieces for legs cut at IFs, the straight distance for the others)."""
+    shortest free path's pieces for legs cut at IFs, the straight distance for the others).
+
+    The route also says why no flyable path can exist (``obstructions``, found first); then no
+    IF is placed: there is nothing for one to lead to."""
     user = user_points(scenario, problem)
+    reasons = tuple(obstructions(scenario, problem))
     points = [user[0]]
     headings = [np.full(3, np.nan)]
     automatic = [False]
@@ -224,7 +232,7 @@ def plan_route(scenario: Scenario, problem: Problem) -> Route:
     backwards: list[bool] = []
     zones = KillZones.of(scenario, problem)
     space = (FreeSpace.build(problem, zones, scenario.limits.clearance.terrain)
-             if scenario.planner.auto_fixed_points else None)
+             if scenario.planner.auto_fixed_points and not reasons else None)
     for k in range(1, len(user)):
         if space is None:
             lengths.append(float(np.hypot(*(user[k, :2] - user[k - 1, :2]))))
@@ -247,7 +255,7 @@ def plan_route(scenario: Scenario, problem: Problem) -> Route:
             headings[k] = through_heading(pts[k - 1], pts[k], pts[k + 1])
     legs = tuple(k + 2 for k in allocate_waypoints(lengths, scenario.planner.waypoints))
     route = Route(pts, np.array(headings), tuple(automatic), legs, problem, np.array(regions),
-                  tuple(backwards))
+                  tuple(backwards), reasons)
     if len(legs) == 1:
         return route
     return replace(route, problem=problem.with_fixed_points(route.fixed_points,

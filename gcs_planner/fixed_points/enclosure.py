@@ -104,8 +104,21 @@ def _ends(scenario: Scenario, problem: Problem) -> list[_End]:
 
 
 def _zone_list(indices: Sequence[int]) -> str:
-    names = [f"missiles[{k}]" for k in indices]
-    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+    """``missiles[3], missiles[5] to missiles[9] and missiles[12]``: runs of three or more
+    consecutive indices shortened."""
+    parts: list[str] = []
+    ordered = sorted(indices)
+    k = 0
+    while k < len(ordered):
+        end = k
+        while end + 1 < len(ordered) and ordered[end + 1] == ordered[end] + 1:
+            end += 1
+        if end - k >= 2:
+            parts.append(f"missiles[{ordered[k]}] to missiles[{ordered[end]}]")
+        else:
+            parts.extend(f"missiles[{ordered[m]}]" for m in range(k, end + 1))
+        k = end + 1
+    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
 def _end_reasons(scenario: Scenario, problem: Problem, zones: KillZones,
@@ -279,28 +292,23 @@ class _Space:
 
     def _explain(self, raster: Raster, free: FreeIntervals, floor: FloatArray, labels: IntArray,
                  found: list[int], delta: float) -> list[str]:
-        walls = {c: _wall(raster, free, floor, labels, c, self.zones, delta, self.z_hi)
-                 for c in dict.fromkeys(found)}
+        """One reason per piece of free space holding ends, but the largest: its ends are
+        enclosed by the wall round the piece."""
+        pieces = list(dict.fromkeys(found))
+        volume = {c: float((free.hi - free.lo)[labels == c].sum()) for c in pieces}
+        largest = max(pieces, key=lambda c: volume[c])
         reasons = []
         margin = f"(widened by limits.clearance.zones = {self.zone_margin:g})"
-        for c, wall in walls.items():
-            names = [e.name for e, k in zip(self.ends, found, strict=True) if k == c]
-            if wall.edge:
+        for c in pieces:
+            if c == largest:
                 continue
+            wall = _wall(raster, free, floor, labels, c, self.zones, delta, self.z_hi)
+            names = [e.name for e, k in zip(self.ends, found, strict=True) if k == c]
             who = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
-            verb = "is" if len(names) == 1 else "are"
-            leaves = "leaves it" if names == ["the start"] else "reaches it" if len(
-                names) == 1 else "joins them to the rest"
+            verb, them = ("is", "it") if len(names) == 1 else ("are", "them")
+            way = "leaves" if "the start" in names else "reaches"
             reasons.append(f"{who} {verb} enclosed by {wall.describe(margin, self.clearance)}: "
-                           f"no flyable path {leaves}")
-        if not reasons:  # every piece reaches the map's edge: a wall across the map
-            first = found[0]
-            other = next(c for c in found if c != first)
-            a = next(e.name for e, k in zip(self.ends, found, strict=True) if k == first)
-            b = next(e.name for e, k in zip(self.ends, found, strict=True) if k == other)
-            reasons.append(f"{a} and {b} are separated by "
-                           f"{walls[first].describe(margin, self.clearance)} across the map: "
-                           "no flyable path joins them")
+                           f"no flyable path {way} {them}")
         return reasons
 
 
@@ -317,7 +325,9 @@ class _Wall:
             parts.append(f"kill {word} {_zone_list(self.zones)} {margin}")
         if self.terrain:
             parts.append(f"the terrain (plus limits.clearance.terrain = {clearance:g})")
-        return " and ".join(parts) if parts else "the map's edge"
+        if self.edge:
+            parts.append("the map's edge")
+        return " and ".join(parts)
 
 
 def _components(raster: Raster, free: FreeIntervals, *, diagonal: bool, tol: float) -> IntArray:
