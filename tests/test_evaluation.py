@@ -3,6 +3,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from repo_paths import SCENARIOS
 
 from gcs_planner.evaluation import (
     COLUMNS,
@@ -125,7 +126,7 @@ def test_the_local_functions_of_an_inner_waypoint_see_only_its_incoming_segment(
 
 @pytest.mark.parametrize("name", ["paper-120", "flank-60"])
 def test_local_values_of_a_paths_waypoints_add_up_to_its_global_ones(name: str) -> None:
-    scenario = load_scenario(f"scenarios/{name}.json")
+    scenario = load_scenario(SCENARIOS / f"{name}.json")
     problem = Problem.from_scenario(scenario)
     rng = np.random.default_rng(7)
     n_w = 12

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import SCENARIOS
 
 from gcs_planner.errors import ScenarioError
 from gcs_planner.evaluation import G1, G3, Problem, evaluate_paths, evaluate_waypoints
@@ -117,7 +118,7 @@ def test_terrain_that_reaches_the_ceiling_blocks_like_a_wall() -> None:
 
 
 def test_the_map_edge_does_not_count_as_crowding() -> None:
-    scenario = load_scenario("scenarios/paper-30.json")
+    scenario = load_scenario(SCENARIOS / "paper-30.json")
     space, p = space_of(scenario)
     assert space.open and restriction_met(space, p.start, p.goal)
 
@@ -127,7 +128,7 @@ def test_the_map_edge_does_not_count_as_crowding() -> None:
 
 @pytest.mark.parametrize("name", ["crowded-start", "crowded-goal"])
 def test_the_if_lies_in_free_space_and_both_legs_satisfy_the_restriction(name: str) -> None:
-    scenario = load_scenario(f"scenarios/{name}.json")
+    scenario = load_scenario(SCENARIOS / f"{name}.json")
     problem = Problem.from_scenario(scenario)
     route = plan_route(scenario, problem)
     space = FreeSpace.of(scenario, problem)
@@ -146,14 +147,14 @@ def test_the_if_lies_in_free_space_and_both_legs_satisfy_the_restriction(name: s
 @pytest.mark.parametrize("name", ["paper-7", "paper-15", "paper-30", "paper-60", "paper-120",
                                   "flank-30", "flank-60", "flank-120"])
 def test_no_if_is_inserted_where_the_restriction_is_met(name: str) -> None:
-    scenario = load_scenario(f"scenarios/{name}.json")
+    scenario = load_scenario(SCENARIOS / f"{name}.json")
     route = plan_route(scenario, Problem.from_scenario(scenario))
     assert route.legs == (scenario.planner.waypoints,)
     assert route.fixed_points.shape == (0, 3)
 
 
 def test_no_if_is_inserted_when_automatic_fixed_points_are_off() -> None:
-    scenario = load_scenario("scenarios/crowded-start.json")
+    scenario = load_scenario(SCENARIOS / "crowded-start.json")
     data = scenario.model_dump(mode="json")
     data["planner"]["auto_fixed_points"] = False
     off = Scenario.from_dict(data)

@@ -3,6 +3,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from repo_paths import SCENARIOS
 
 from gcs_planner.errors import ScenarioError
 from gcs_planner.paper_scenarios import PAPER_WAYPOINTS, paper_scenario
@@ -109,7 +110,7 @@ def test_overriding_planner_settings_validates_them_too() -> None:
 
 @pytest.mark.parametrize("missiles", sorted(PAPER_WAYPOINTS))
 def test_the_paper_scenario_files_are_what_the_generator_makes(missiles: int) -> None:
-    doc = json.loads(Path(f"scenarios/paper-{missiles}.json").read_text())
+    doc = json.loads((SCENARIOS / f"paper-{missiles}.json").read_text())
     assert doc == paper_scenario(missiles)
     s = Scenario.from_dict(doc)
     assert len(s.missiles) == len(s.radars) == missiles
@@ -120,8 +121,8 @@ def test_the_paper_scenario_files_are_what_the_generator_makes(missiles: int) ->
 
 @pytest.mark.parametrize("missiles", [30, 60, 120])
 def test_the_flank_scenarios_are_the_paper_draws_with_cylinders(missiles: int) -> None:
-    flank = Scenario.from_dict(json.loads(Path(f"scenarios/flank-{missiles}.json").read_text()))
-    paper = load_scenario(f"scenarios/paper-{missiles}.json")
+    flank = Scenario.from_dict(json.loads((SCENARIOS / f"flank-{missiles}.json").read_text()))
+    paper = load_scenario(SCENARIOS / f"paper-{missiles}.json")
     assert [m.at for m in flank.missiles] == [m.at for m in paper.missiles]
     assert {m.shape for m in flank.missiles} == {r.shape for r in flank.radars} == {"cylinder"}
 

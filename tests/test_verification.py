@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from repo_paths import SCENARIOS
 
 from gcs_planner import load_scenario, plan
 from gcs_planner.evaluation import F2, G3, Problem, evaluate_paths
@@ -92,7 +93,7 @@ def test_a_segment_dipping_into_a_narrow_hill_between_dividing_points_is_caught(
 
 
 def test_the_true_terrain_clearance_is_within_the_error_bound_of_the_reported_one() -> None:
-    problem = Problem.from_scenario(load_scenario("scenarios/paper-60.json"))
+    problem = Problem.from_scenario(load_scenario(SCENARIOS / "paper-60.json"))
     rng = np.random.default_rng(5)
     for _ in range(5):
         path = np.vstack([problem.start, rng.uniform([1, 1, 0.5], [9, 9, 0.9], (6, 3)),
@@ -121,7 +122,7 @@ def test_the_verification_is_json_without_infinities() -> None:
 
 
 def test_every_plan_reports_the_verification_and_a_result_file_keeps_it() -> None:
-    s = load_scenario("scenarios/paper-7.json").with_planner(algorithm="separate-jade",
+    s = load_scenario(SCENARIOS / "paper-7.json").with_planner(algorithm="separate-jade",
                                                             generations=5)
     result = plan(s)
     assert result.verification is not None

@@ -1,5 +1,5 @@
 """Helpers for the service tests: free loopback ports, a service run as a subprocess, scenarios,
-the TestClient (imported without starlette's import-time warning)."""
+the TestClient."""
 
 from __future__ import annotations
 
@@ -11,15 +11,13 @@ import socket
 import subprocess
 import sys
 import time
-import warnings
 from pathlib import Path
 from typing import Any
 
 import httpx
 
-with warnings.catch_warnings():  # starlette warns at import that it prefers httpx2
-    warnings.simplefilter("ignore")
-    from fastapi.testclient import TestClient as TestClient  # re-exported for the tests
+# its import-time StarletteDeprecationWarning (httpx2) is accepted by name in pyproject.toml
+from fastapi.testclient import TestClient as TestClient  # re-exported for the tests
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent

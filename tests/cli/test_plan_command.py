@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from repo_paths import SCENARIOS
 
 from gcs_planner.cli import main
 from gcs_planner.evaluation import Problem, evaluate_paths
@@ -18,7 +19,7 @@ RESULT_KEYS = {"version", "scenario", "algorithm", "seed", "parameters", "succes
 def test_plan_writes_a_result_with_every_field_of_the_spec(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "r.json"
-    assert main(["plan", "scenarios/paper-30.json", "-o", str(out), "--generations", "40",
+    assert main(["plan", str(SCENARIOS / "paper-30.json"), "-o", str(out), "--generations", "40",
                  "--seed", "3"]) == 0
     doc = json.loads(out.read_text())
     assert set(doc) >= RESULT_KEYS
@@ -35,7 +36,7 @@ def test_plan_writes_a_result_with_every_field_of_the_spec(
 
 def test_the_stored_metrics_are_the_papers_functions_of_the_stored_path(tmp_path: Path) -> None:
     out = tmp_path / "r.json"
-    assert main(["plan", "scenarios/paper-60.json", "-o", str(out), "--generations", "30",
+    assert main(["plan", str(SCENARIOS / "paper-60.json"), "-o", str(out), "--generations", "30",
                  "--quiet"]) == 0
     doc = json.loads(out.read_text())
     problem = Problem.from_scenario(Scenario.from_dict(doc["input"]))
@@ -46,7 +47,7 @@ def test_the_stored_metrics_are_the_papers_functions_of_the_stored_path(tmp_path
 
 def test_command_line_options_override_the_scenarios_planner(tmp_path: Path) -> None:
     out = tmp_path / "r.json"
-    assert main(["plan", "scenarios/paper-7.json", "-o", str(out), "--generations", "5",
+    assert main(["plan", str(SCENARIOS / "paper-7.json"), "-o", str(out), "--generations", "5",
                  "--population", "6", "--waypoints", "5", "--dividing-points", "3",
                  "--quiet"]) == 0
     doc = json.loads(out.read_text())
@@ -57,8 +58,8 @@ def test_command_line_options_override_the_scenarios_planner(tmp_path: Path) -> 
 
 @pytest.mark.parametrize(("args", "message"), [
     (["plan", "missing.json"], "cannot read missing.json"),
-    (["plan", "scenarios/paper-7.json", "--population", "2"], "planner.population"),
-    (["plan", "scenarios/paper-7.json", "--algorithm", "nope"], "planner.algorithm"),
+    (["plan", str(SCENARIOS / "paper-7.json"), "--population", "2"], "planner.population"),
+    (["plan", str(SCENARIOS / "paper-7.json"), "--algorithm", "nope"], "planner.algorithm"),
     (["plot", "missing.json", "-o", "x.png"], "cannot read missing.json"),
 ])
 def test_bad_input_exits_non_zero_with_a_one_line_reason(
@@ -80,7 +81,7 @@ def test_a_bad_scenario_file_keeps_the_result_file_already_there(tmp_path: Path)
 
 def test_plot_draws_the_path_and_the_convergence(tmp_path: Path) -> None:
     result = tmp_path / "r.json"
-    assert main(["plan", "scenarios/example.json", "-o", str(result), "--generations", "10",
+    assert main(["plan", str(SCENARIOS / "example.json"), "-o", str(result), "--generations", "10",
                  "--quiet"]) == 0
     png = tmp_path / "path.png"
     assert main(["plot", str(result), "-o", str(png)]) == 0
@@ -90,8 +91,8 @@ def test_plot_draws_the_path_and_the_convergence(tmp_path: Path) -> None:
 
 
 def test_the_installed_command_runs_as_a_module() -> None:
-    done = subprocess.run([sys.executable, "-m", "gcs_planner", "plan", "scenarios/paper-7.json",
-                           "--generations", "3"], capture_output=True, text=True, timeout=60,
-                          check=False)
+    done = subprocess.run([sys.executable, "-m", "gcs_planner", "plan",
+                           str(SCENARIOS / "paper-7.json"), "--generations", "3"],
+                          capture_output=True, text=True, timeout=60, check=False)
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("scenario   paper-7")

@@ -4,6 +4,7 @@ import json
 from pathlib import Path
 
 import pytest
+from repo_paths import SCENARIOS
 
 from gcs_planner import load_scenario
 from gcs_planner.cli import main
@@ -20,7 +21,7 @@ from gcs_planner.experiment.design import (
 from gcs_planner.experiment.report import write_report
 from gcs_planner.experiment.runner import RUNS_FILE, read_records, run_tasks
 
-EXAMPLE = load_scenario("scenarios/example.json").with_planner(waypoints=5)
+EXAMPLE = load_scenario(SCENARIOS / "example.json").with_planner(waypoints=5)
 
 
 def small_design(labels: tuple[str, ...] = ("New_6", "D"), runs: int = 2) -> Design:
@@ -29,12 +30,12 @@ def small_design(labels: tuple[str, ...] = ("New_6", "D"), runs: int = 2) -> Des
 
 
 def test_every_run_gets_its_own_seed_and_the_same_one_every_time() -> None:
-    tasks = Design(load_scenarios(["scenarios/paper-7.json", "scenarios/paper-30.json"]),
+    tasks = Design(load_scenarios([SCENARIOS / "paper-7.json", SCENARIOS / "paper-30.json"]),
                    MAIN_LABELS, STUDIES, runs=3, generations=2).tasks()
     seeds = [t.seed for t in tasks]
     assert len(set(seeds)) == len(seeds)
     assert seeds == [t.seed for t in Design(
-        load_scenarios(["scenarios/paper-30.json", "scenarios/paper-7.json"]),
+        load_scenarios([SCENARIOS / "paper-30.json", SCENARIOS / "paper-7.json"]),
         MAIN_LABELS, STUDIES, runs=3, generations=2).tasks()]
     assert derive_seed(0, "A", "paper-7", 0) != derive_seed(1, "A", "paper-7", 0)
     # 8 planners x 2 scenarios, + D_30 and E_30 on paper-30, + 4 more N_p for Fig. 10, x 3 runs
@@ -99,7 +100,8 @@ def test_planner_and_study_names_are_checked() -> None:
 def test_the_quick_experiment_writes_every_table_figure_and_finding(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "report"
-    args = ["experiment", "--scenarios", "scenarios/paper-7.json", "scenarios/paper-3*.json",
+    args = ["experiment", "--scenarios", str(SCENARIOS / "paper-7.json"),
+            str(SCENARIOS / "paper-3*.json"),
             "--planners", "all", "--quick", "--runs", "1", "--generations", "2",
             "--out", str(out), "--no-progress", "--workers", "1"]
     assert main(args) == 0
@@ -133,7 +135,7 @@ def test_the_report_of_a_partial_experiment_says_how_many_runs_it_has(tmp_path: 
 def test_the_scenario_digest_covers_what_the_file_sets_but_the_overridden_settings() -> None:
     from gcs_planner.experiment.design import scenario_digest
 
-    loaded = load_scenario("scenarios/paper-7.json")
+    loaded = load_scenario(SCENARIOS / "paper-7.json")
     same = loaded.model_copy()
     assert scenario_digest(same) == scenario_digest(loaded)
     # the settings each run sets itself do not count; the waypoints do

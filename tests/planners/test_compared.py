@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from repo_paths import SCENARIOS
 
 from gcs_planner import load_scenario, plan
 from gcs_planner.encoding import RotatedFrame
@@ -18,7 +19,7 @@ from gcs_planner.planners.compared import (
 )
 
 #: scenarios/example.json (3 missiles) with 5 waypoints: small enough for every planner
-EXAMPLE = load_scenario("scenarios/example.json").with_planner(waypoints=5)
+EXAMPLE = load_scenario(SCENARIOS / "example.json").with_planner(waypoints=5)
 
 
 @pytest.mark.parametrize("label", ["A", "B", "C", "D", "E"])
@@ -65,7 +66,7 @@ def test_the_dominance_matrix_is_the_priority_dominance_of_every_pair() -> None:
 
 
 def test_the_priority_order_puts_every_feasible_path_before_every_infeasible_one() -> None:
-    problem = Problem.from_scenario(load_scenario("scenarios/paper-15.json"))
+    problem = Problem.from_scenario(load_scenario(SCENARIOS / "paper-15.json"))
     metrics = evaluate_paths(problem, random_paths(problem, 60, 5, seed=2))
     metrics[::7, 4:] = 0  # make some feasible
     order = priority_order(metrics)
@@ -77,7 +78,7 @@ def test_the_priority_order_puts_every_feasible_path_before_every_infeasible_one
 
 
 def test_polar_initial_paths_keep_within_the_turn_and_slope_limits_before_the_goal() -> None:
-    problem = Problem.from_scenario(load_scenario("scenarios/paper-60.json"))
+    problem = Problem.from_scenario(load_scenario(SCENARIOS / "paper-60.json"))
     ga = BesadaGA(problem, n_waypoints=15, population=30, generations=1,
                   rng=np.random.default_rng(4))
     paths = ga._decode(ga.polar_paths(200))
@@ -94,7 +95,7 @@ def test_polar_initial_paths_keep_within_the_turn_and_slope_limits_before_the_go
 
 
 def test_whole_path_jade_keeps_its_waypoints_inside_the_external_restriction() -> None:
-    scenario = load_scenario("scenarios/paper-30.json")
+    scenario = load_scenario(SCENARIOS / "paper-30.json")
     problem = Problem.from_scenario(scenario)
     frame = RotatedFrame(problem.start, problem.goal, problem.bounds, 12)
     jade = WholePathJADE(problem, frame, n_waypoints=12, population=10, generations=15,

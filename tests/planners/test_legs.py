@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import SCENARIOS
 
 from gcs_planner import load_scenario, plan
 from gcs_planner.evaluation import G1, Problem, evaluate_paths
@@ -64,7 +65,7 @@ def test_the_joined_metrics_are_the_global_functions_of_the_joined_paths() -> No
 
 
 def test_legs_planned_backwards_from_a_crowded_goal_join_in_path_order() -> None:
-    scenario = load_scenario("scenarios/crowded-goal.json")
+    scenario = load_scenario(SCENARIOS / "crowded-goal.json")
     joined, problem = legs_of(scenario, generations=3)
     assert joined.backwards == [True, True]
     pop = joined.initialize()
@@ -90,7 +91,7 @@ def test_the_turn_at_a_fixed_point_counts_against_the_limit() -> None:
 
 
 def test_a_crowded_start_is_planned_through_an_automatic_if() -> None:
-    result = plan(load_scenario("scenarios/crowded-start.json").with_planner(seed=3))
+    result = plan(load_scenario(SCENARIOS / "crowded-start.json").with_planner(seed=3))
     assert result.success
     assert len(result.fixed_points) == 1
     assert result.fixed_points[0] in result.path
@@ -98,7 +99,7 @@ def test_a_crowded_start_is_planned_through_an_automatic_if() -> None:
 
 
 def test_without_automatic_ifs_a_crowded_start_cannot_avoid_the_wall() -> None:
-    scenario = load_scenario("scenarios/crowded-start.json")
+    scenario = load_scenario(SCENARIOS / "crowded-start.json")
     data = scenario.model_dump(mode="json")
     data["planner"].update(auto_fixed_points=False, seed=3)
     result = plan(Scenario.from_dict(data))
@@ -107,7 +108,7 @@ def test_without_automatic_ifs_a_crowded_start_cannot_avoid_the_wall() -> None:
 
 
 def test_a_paper_scenario_plans_exactly_as_without_automatic_ifs() -> None:
-    scenario = load_scenario("scenarios/paper-15.json").with_planner(generations=30, seed=4)
+    scenario = load_scenario(SCENARIOS / "paper-15.json").with_planner(generations=30, seed=4)
     data = scenario.model_dump(mode="json")
     data["planner"]["auto_fixed_points"] = False
     on, off = plan(scenario), plan(Scenario.from_dict(data))

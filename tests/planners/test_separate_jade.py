@@ -2,6 +2,7 @@ import json
 
 import numpy as np
 import pytest
+from repo_paths import SCENARIOS
 
 from gcs_planner import Progress, load_scenario, plan
 from gcs_planner.encoding import RotatedFrame
@@ -15,11 +16,11 @@ from gcs_planner.planners.separate_jade import (
 )
 from gcs_planner.result import PlanResult
 
-SMALL = load_scenario("scenarios/paper-15.json").with_planner(generations=30)
+SMALL = load_scenario(SCENARIOS / "paper-15.json").with_planner(generations=30)
 
 
 def solver(scenario_name: str, schedule: str, seed: int = 3, generations: int = 25) -> SeparateJADE:
-    scenario = load_scenario(f"scenarios/{scenario_name}.json")
+    scenario = load_scenario(SCENARIOS / f"{scenario_name}.json")
     problem = Problem.from_scenario(scenario)
     s = scenario.planner
     frame = RotatedFrame(problem.start, problem.goal, problem.bounds, s.waypoints)
@@ -112,7 +113,7 @@ def test_a_stop_request_returns_the_best_path_so_far() -> None:
 
 
 def test_convergence_generations_are_the_first_that_meet_each_level() -> None:
-    result = plan(load_scenario("scenarios/paper-7.json"))
+    result = plan(load_scenario(SCENARIOS / "paper-7.json"))
     c = result.convergence
     assert result.success
     assert c["constraints"] is not None and c["primary"] is not None and c["all"] is not None
