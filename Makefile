@@ -19,7 +19,7 @@ DEV_STAMP := $(VENV)/.gcs-planner-dev.stamp
 LATEST := .venv-latest
 LOCK_FLAGS = --universal --python-version 3.11 --generate-hashes $(UV_FLAGS)
 
-.PHONY: install install-dev run plan test test-latest lint lock lock-upgrade bench \
+.PHONY: install install-dev run plan test test-latest fixtures lint lock lock-upgrade bench \
 	bench-quality bench-speed bench-upload bench-service paper clean
 
 $(PY):
@@ -62,6 +62,12 @@ test-latest:
 	$(LATEST)/bin/python -m pip list --disable-pip-version-check --format=freeze \
 		> $(LATEST)/versions.txt
 	$(LATEST)/bin/python -m pytest -q
+
+# Rewrite the regression fixtures of seeded runs after a change meant to change the numbers
+# (tests/planners/test_plus_keeps_separate_jade.py); commit the JSON diff with the change.
+fixtures: $(DEV_STAMP)
+	$(PY) -m pytest -q -p no:cacheprovider tests/planners/test_plus_keeps_separate_jade.py \
+		--regenerate-fixtures -rs
 
 lint: $(DEV_STAMP)
 	$(VENV)/bin/ruff check gcs_planner api tests bench
