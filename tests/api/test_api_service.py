@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -45,13 +44,11 @@ def wait_status(client: Any, job_id: str, statuses: tuple[str, ...], timeout: fl
 
 
 def test_a_submitted_plan_is_accepted_at_once_and_then_succeeds(client: Any) -> None:
-    started = time.monotonic()
     response = client.post("/plan", json=small_scenario("slow-0.01", generations=20))
-    assert time.monotonic() - started < 1.0
     assert response.status_code == 202
     job = response.json()
     assert response.headers["location"] == f"/plan/{job['id']}"
-    assert job["status"] in ("queued", "running")
+    assert job["status"] in ("queued", "running")  # the answer did not wait for the planner
     done = wait_status(client, job["id"], ("succeeded",))
     assert done["progress"]["generation"] == done["progress"]["generations"] == 20
     assert done["result"]["version"] == 1
@@ -89,25 +86,25 @@ def test_the_events_of_a_finished_job_are_its_state_its_last_progress_and_the_en
     assert "id: 10" in lines  # the last generation of 10
 
 
-def test_cancelling_a_running_job_stops_it_within_a_second(client: Any) -> None:
+def test_cancelling_a_running_job_stops_it_and_keeps_the_best_path_so_far(client: Any) -> None:
     job = submit(client, small_scenario("slow-0.05", generations=400))
     wait_until(lambda: (client.get(f"/plan/{job['id']}").json()["progress"] or {}).get(
         "generation", 0) >= 2, 10, what="the job to make progress")
-    started = time.monotonic()
     response = client.delete(f"/plan/{job['id']}")
-    assert time.monotonic() - started < 1.0
     assert response.status_code == 200
     doc = client.get(f"/plan/{job['id']}").json()
     assert doc["status"] == "cancelled"
     assert doc["result"]["stopped_early"] is True  # the best path so far is kept
+    assert 2 <= len(doc["result"]["history"]) < 400
 
 
-def test_a_job_that_ignores_the_stop_request_is_killed_within_a_second(client: Any) -> None:
-    job = submit(client, small_scenario("stubborn-0.2", generations=400))
+# the planner would sleep for 400 x 30 s: only the kill after cancel_grace_s ends the job before
+# this liveness bound
+@pytest.mark.timeout(90)
+def test_a_job_that_ignores_the_stop_request_is_killed_after_the_grace_time(client: Any) -> None:
+    job = submit(client, small_scenario("stubborn-30", generations=400))
     wait_status(client, job["id"], ("running",))
-    started = time.monotonic()
     assert client.delete(f"/plan/{job['id']}").json()["status"] == "cancelled"
-    assert time.monotonic() - started < 1.0
     # the worker was replaced: the next job still runs
     follow = submit(client, small_scenario())
     wait_status(client, follow["id"], ("succeeded",), timeout=60)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import socket
-import time
 
 import pytest
 from mavlink_helpers import make_result, straight_path
@@ -83,12 +82,14 @@ def test_a_nack_on_the_count_is_reported_by_name() -> None:
                        timeout_s=1.0)
 
 
-def test_a_dead_endpoint_fails_within_the_configured_timeout() -> None:
-    started = time.monotonic()
-    with pytest.raises(TransferTimeout, match="no autopilot heartbeat"):
+# a liveness bound only: the wait itself is measured on a fake clock in
+# test_transfer_state_machine.py (test_connect_times_out_with_a_clear_message)
+@pytest.mark.timeout(60)
+def test_a_dead_endpoint_fails_after_the_configured_wait_with_a_clear_message() -> None:
+    with pytest.raises(TransferTimeout, match=r"no autopilot heartbeat on udpout:127\.0\.0\.1:"
+                                              r"\d+ within 0\.4 s"):
         upload_mission(f"udpout:127.0.0.1:{free_udp_port()}", build_mission(make_result()),
                        timeout_s=0.2, retries=1)
-    assert time.monotonic() - started < 0.4 + 0.3
 
 
 def test_a_refused_tcp_endpoint_is_a_link_error() -> None:

@@ -74,16 +74,17 @@ def test_upload_exits_non_zero_naming_an_injected_nack(result_file: Any, capsys:
 
 
 @pytest.mark.network
-def test_upload_to_a_dead_endpoint_fails_in_time_with_a_clear_message(result_file: Any,
-                                                                      capsys: Any) -> None:
+@pytest.mark.timeout(60)  # liveness only: the wait is measured on a fake clock in tests/mavlink
+def test_upload_to_a_dead_endpoint_fails_after_the_given_wait_with_a_clear_message(
+        result_file: Any, capsys: Any) -> None:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
-    started = time.monotonic()
     code = main(["upload", result_file(), "--endpoint", f"udpout:127.0.0.1:{port}",
                  "--timeout-s", "0.2", "--retries", "1"])
-    assert code == 1 and time.monotonic() - started < 1.0
-    assert "no autopilot heartbeat" in capsys.readouterr().err
+    assert code == 1
+    assert f"no autopilot heartbeat on udpout:127.0.0.1:{port} within 0.4 s" in \
+        capsys.readouterr().err
 
 
 def test_upload_rejects_a_bad_endpoint_and_bad_numbers(result_file: Any, capsys: Any) -> None:
