@@ -249,7 +249,7 @@ def joined_route_problems(problem: Problem, via: np.ndarray) -> tuple[Problem, l
                                        {"terrain": 0.3, "zones": 0.2}])
 def test_local_values_of_the_legs_waypoints_add_up_to_the_whole_paths_with_clearance(
         clearance: dict[str, float]) -> None:
-    scenario = load_scenario("scenarios/flank-60.json")
+    scenario = load_scenario(SCENARIOS / "flank-60.json")
     data = scenario.model_dump(mode="json")
     data["limits"]["clearance"] = clearance
     problem = Problem.from_scenario(Scenario.from_dict(data))
