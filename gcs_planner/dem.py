@@ -134,6 +134,10 @@ class DemGrid:
     crs: str
     #: the raster's smaller pixel side, metres (d = this / geo.unit_m)
     pixel_m: float
+    #: how far (metres) the grid's bilinear surface may lie from the raster's own bilinear
+    #: surface between nodes: (max |second difference| along rows + along columns) / 4 of the
+    #: pixels read (docs/terrain.md derives it)
+    error_bound_m: float = 0.0
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -427,12 +431,13 @@ def _resample_fd(fd: int, name: str, band: int, geo: GeoLike, bounds: BoundsLike
         gx, gy = np.meshgrid(xs, ys)
         lat, lon = scenario_to_latlon(gx, gy, geo)
         cols, rows = raster_coordinates(src, lon, lat)
-        heights_m = bilinear_at_pixel_centres(src, band, cols, rows, name=name, lat=lat,
-                                              lon=lon, xs=gx, ys=gy)
+        heights_m, bound_m = bilinear_at_pixel_centres(src, band, cols, rows, name=name,
+                                                       lat=lat, lon=lon, xs=gx, ys=gy)
         heights = (heights_m - geo.origin.alt_amsl_m) / geo.vertical_unit_m
         heights.setflags(write=False)
         return DemGrid(origin=(float(x0), float(y0)), spacing=(d, d), heights=heights,
-                       sha256=sha, crs=src.crs.to_string(), pixel_m=pixel_m)
+                       sha256=sha, crs=src.crs.to_string(), pixel_m=pixel_m,
+                       error_bound_m=bound_m)
 
 
 @contextmanager
@@ -460,8 +465,9 @@ def raster_coordinates(src: Any, lon: FloatArray, lat: FloatArray) -> tuple[Floa
 
 def bilinear_at_pixel_centres(src: Any, band: int, cols: FloatArray, rows: FloatArray, *,
                               name: str, lat: FloatArray, lon: FloatArray, xs: FloatArray,
-                              ys: FloatArray) -> FloatArray:
-    """Elevations (metres) at fractional pixel-centre coordinates; errors name the first node
+                              ys: FloatArray) -> tuple[FloatArray, float]:
+    """Elevations (metres) at fractional pixel-centre coordinates, and the resampling error
+    bound of the pixels read (:func:`second_difference_bound_m`); errors name the first node
     outside the raster or on nodata."""
     from rasterio.windows import Window  # type: ignore[import-untyped]
 
@@ -507,7 +513,21 @@ def bilinear_at_pixel_centres(src: Any, band: int, cols: FloatArray, rows: Float
             f"lon {lon.flat[k]:.6f}) falls on nodata in {name!r} near pixel (column "
             f"{round(float(cols.flat[k]))}, row {round(float(rows.flat[k]))}), and "
             f"{int(bad.sum()) - 1} more nodes: fill the holes or move bounds off them")
-    return out
+    return out, second_difference_bound_m(values, invalid)
+
+
+def second_difference_bound_m(values: FloatArray, invalid: NDArray[np.bool_]) -> float:
+    """(max |second difference| along rows + along columns) / 4 over valid pixels, metres: the
+    bound on bilinear-of-bilinear resampling at the pixel spacing (docs/terrain.md)."""
+    def largest(axis: int) -> float:
+        if values.shape[axis] < 3:
+            return 0.0
+        second = np.abs(np.diff(values, 2, axis=axis))
+        bad = invalid[:-2] | invalid[1:-1] | invalid[2:] if axis == 0 else (
+            invalid[:, :-2] | invalid[:, 1:-1] | invalid[:, 2:])
+        second = np.where(bad, 0.0, second)
+        return float(second.max()) if second.size else 0.0
+    return (largest(0) + largest(1)) / 4.0
 
 
 def _first(mask: NDArray[np.bool_]) -> int:

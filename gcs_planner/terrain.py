@@ -123,5 +123,7 @@ def terrain_from_spec(spec: ShekelTerrain | GridTerrain | FlatTerrain | object) 
         return Flat(spec.height)
     if getattr(spec, "kind", None) == "geotiff":  # a DEM resampled onto a grid (gcs_planner.dem)
         grid = spec.grid()  # type: ignore[attr-defined]
-        return Grid(grid.origin, grid.spacing, grid.heights)
+        # a writable copy: the cached heights are read-only, and scipy's fast bilinear path
+        # needs a writable buffer (a read-only one halves the speed)
+        return Grid(grid.origin, grid.spacing, np.array(grid.heights))
     raise TerrainError(f"unsupported terrain {spec!r}")

@@ -269,3 +269,19 @@ def test_the_same_content_and_frame_is_resampled_once(tmp_path: Path,
     load_scenario(_save(tmp_path, doc))
     assert len(calls) == 3
     assert dem.cache_size() == 3
+
+
+def test_the_error_bound_covers_the_distance_to_the_rasters_own_surface(tmp_path: Path) -> None:
+    _, data, transform = utm_dem(tmp_path / "dem.tif", pixel_m=30.0, rotation_deg=12.0,
+                                 size=260)
+    geo = {"origin": dict(ORIGIN), "unit_m": 100.0, "vertical_unit_m": 100.0,
+           "rotation_deg": -25.0}
+    scenario = load_scenario(_save(tmp_path, scenario_doc("dem.tif", bounds=(-8, 8, -8, 8),
+                                                          geo=geo)))
+    grid = scenario.terrain.grid()  # type: ignore[union-attr]
+    terrain = terrain_from_spec(scenario.terrain)
+    rng = np.random.default_rng(11)
+    errors_m = [abs(terrain.height_at(x, y) - reference_height(x, y, geo, data, transform,
+                                                                UTM55S)) * 100.0
+                for x, y in rng.uniform(-8, 8, (1500, 2))]
+    assert 0 < max(errors_m) <= grid.error_bound_m
