@@ -26,7 +26,8 @@ VALLEY = ROOT / "scenarios" / "dem-valley.json"
 
 @pytest.fixture(scope="module")
 def valley() -> tuple[Scenario, PlanResult]:
-    scenario = load_scenario(VALLEY).with_planner(seed=2, time_budget_s=0.05)
+    # separate-jade: a seeded run with no wall-clock budget plans the same path on every machine
+    scenario = load_scenario(VALLEY).with_planner(algorithm="separate-jade", seed=2)
     return scenario, plan(scenario)
 
 
