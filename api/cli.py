@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import logging
 import os
 import subprocess
 import sys
@@ -54,6 +53,9 @@ def register(subparsers: Any) -> None:
                         "scenarios' mission.autopilot)")
     parser.add_argument("--log-level", default="info",
                         choices=["critical", "error", "warning", "info", "debug"])
+    parser.add_argument("--log-format", default="json", choices=["json", "text"],
+                        help="json (the default): one JSON object per line with the request "
+                        "id, job id, duration and status; text: a line for people")
     parser.set_defaults(handler=run)
 
 
@@ -95,8 +97,9 @@ def run(args: argparse.Namespace) -> int:
             f"the service needs {exc.name}: install it with pip install 'gcs-planner[service]'"
         ) from None
 
-    logging.basicConfig(level=args.log_level.upper(),
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    from api.logs import configure
+
+    configure(args.log_level, args.log_format)
     settings = settings_from_args(args)
     # threads of this process (store, worker pipes, request parsing) yield the interpreter to the
     # event loop every millisecond instead of every five: a steadier /healthz under load
@@ -112,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
         config = uvicorn.Config(
             create_app(settings), host=settings.host, port=settings.port,
             log_level=args.log_level, timeout_graceful_shutdown=3, access_log=False,
+            log_config=None,
             limit_concurrency=1000, timeout_keep_alive=5,
         )
         server = uvicorn.Server(config)

@@ -16,7 +16,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from api.errors import JobNotFoundError, QueueFullError, ServiceUnavailableError
+from api.errors import ConflictError, JobNotFoundError, QueueFullError, ServiceUnavailableError
+from api.logs import job_id_var
+from api.metrics import ServiceMetrics
 from api.settings import Settings
 from api.store import AsyncStore, JobRecord
 from api.worker import Outcome, WorkerSlot
@@ -49,10 +51,15 @@ class LiveJob:
 class JobManager:
     """Owns the worker slots and every job that has not finished."""
 
+    #: Seconds between two retention sweeps.
+    PRUNE_INTERVAL_S = 3600.0
+
     def __init__(self, settings: Settings, store: AsyncStore, *,
-                 slot_factory: Callable[[int], WorkerSlot] | None = None) -> None:
+                 slot_factory: Callable[[int], WorkerSlot] | None = None,
+                 metrics: ServiceMetrics | None = None) -> None:
         self.settings = settings
         self.store = store
+        self.metrics = metrics or ServiceMetrics()
         self._slot_factory = slot_factory or self._default_slot
         self.slots: list[WorkerSlot] = []
         self._live: dict[str, LiveJob] = {}
@@ -75,6 +82,8 @@ class JobManager:
         await self._recover()
         self._tasks = [asyncio.create_task(self._slot_loop(slot), name=f"slot-{slot.index}")
                        for slot in self.slots]
+        if self.settings.retention_days is not None:
+            self._tasks.append(asyncio.create_task(self._retention_loop(), name="retention"))
         self.started = True
         log.info("job manager started: %d workers, queue of %d", len(self.slots),
                  self.settings.max_queue)
@@ -97,6 +106,25 @@ class JobManager:
             await self.store.update_job(job.id, status="interrupted", error=reason,
                                         finished_at=now)
             log.info("job %s %s", job.id, reason)
+
+    async def prune(self) -> list[str]:
+        """Delete the finished jobs older than ``retention_days`` (none when it is unset)."""
+        if self.settings.retention_days is None:
+            return []
+        before = time.time() - self.settings.retention_days * 86400.0
+        pruned = await self.store.prune_jobs(before)
+        if pruned:
+            log.info("retention: deleted %d jobs finished more than %g days ago", len(pruned),
+                     self.settings.retention_days, extra={"pruned": len(pruned)})
+        return pruned
+
+    async def _retention_loop(self) -> None:
+        while True:
+            try:
+                await self.prune()
+            except Exception:  # a store hiccup must not end the sweeps
+                log.exception("retention sweep failed")
+            await asyncio.sleep(self.PRUNE_INTERVAL_S)
 
     async def stop(self) -> None:
         """Stop taking jobs; jobs still running go back to ``queued`` for the next start."""
@@ -149,6 +177,9 @@ class JobManager:
             self._live.pop(record.id, None)
             raise
         self._queue.put_nowait(record.id)
+        self.metrics.submitted.inc()
+        log.info("job %s queued (%s)", record.id, record.scenario_name,
+                 extra={"job_id": record.id, "status": "queued"})
         return record
 
     # -- running --------------------------------------------------------------------------------
@@ -158,6 +189,7 @@ class JobManager:
             live = self._live.get(job_id)
             if live is None or live.record.status != "queued":
                 continue
+            token = job_id_var.set(job_id)
             try:
                 await self._run(slot, live)
             except asyncio.CancelledError:
@@ -167,6 +199,8 @@ class JobManager:
                 with contextlib.suppress(Exception):
                     await self._finish(live, Outcome("failed", None, f"internal error: {exc}",
                                                      live.progress))
+            finally:
+                job_id_var.reset(token)
             await slot.ensure_started()
 
     async def _run(self, slot: WorkerSlot, live: LiveJob) -> None:
@@ -208,7 +242,14 @@ class JobManager:
         self._live.pop(job_id, None)
         live.done.set()
         self._publish(live, "end")
-        log.info("job %s %s", job_id, outcome.status)
+        started = live.record.started_at
+        seconds = live.record.finished_at - started if started and live.record.finished_at \
+            else None
+        self.metrics.job_finished(outcome.status, seconds)
+        log.info("job %s %s", job_id, outcome.status,
+                 extra={"job_id": job_id, "status": outcome.status,
+                        "duration_s": round(seconds, 3) if seconds is not None else None,
+                        **({"error": outcome.error} if outcome.error else {})})
 
     # -- queries and control --------------------------------------------------------------------
     def live(self, job_id: str) -> LiveJob | None:
@@ -241,6 +282,15 @@ class JobManager:
         with contextlib.suppress(TimeoutError):
             await asyncio.wait_for(live.done.wait(), self.settings.cancel_grace_s + 5.0)
         return live.record
+
+    async def purge(self, job_id: str) -> None:
+        """Remove a finished job, its result and its uploads from the store."""
+        if job_id in self._live:
+            raise ConflictError(f"job {job_id} is {self._live[job_id].record.status}: cancel it "
+                                "first (DELETE without purge), then purge it")
+        if not await self.store.delete_job(job_id):
+            raise JobNotFoundError(job_id)
+        log.info("job %s purged", job_id, extra={"job_id": job_id})
 
     def subscribe(self, job_id: str) -> asyncio.Queue[JobEvent] | None:
         """A queue of the job's next events, or None when the job is not active here."""

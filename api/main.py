@@ -10,12 +10,13 @@ from contextlib import asynccontextmanager
 from typing import Any
 
 from fastapi import Depends, FastAPI
-from fastapi.openapi.utils import get_openapi
+from starlette.middleware.gzip import GZipMiddleware
 
-from api import errors
+from api import docs, errors, openapi
 from api.deps import require_api_key
 from api.jobs import JobManager
-from api.middleware import BodySizeLimit
+from api.metrics import ServiceMetrics
+from api.middleware import BodySizeLimit, RequestContext
 from api.routers import health, plans
 from api.settings import Settings, get_settings
 from api.store import AsyncStore, open_store
@@ -30,11 +31,20 @@ DESCRIPTION = """Plans threat- and terrain-aware UAV paths (separately evolving 
 JADE) as asynchronous jobs, exports them as missions and uploads them over MAVLink.
 
 POST a scenario to `/plan`, follow `/plan/{id}` or its Server-Sent Events at
-`/plan/{id}/events`, then GET `/plan/{id}/mission?format=qgc` or POST `/plan/{id}/upload`."""
+`/plan/{id}/events`, then GET `/plan/{id}/mission?format=qgc` or POST `/plan/{id}/upload`.
+
+Every error is an RFC 9457 problem document (`application/problem+json`) with the request's
+`request_id` (also in the `X-Request-ID` header and the service's log); invalid input is 422
+with every invalid field in `errors`. Units: lengths of a scenario are scenario units (`geo`
+maps them to metres), angles degrees, times seconds."""
 
 
 def warm_up() -> None:
-    """Validate a tiny scenario once, so the first POST /plan does not pay for the imports."""
+    """Validate a tiny scenario and load the planner registry once, so that the first
+    POST /plan does not pay for the imports."""
+    import gcs_planner.planners  # noqa: F401  (the algorithm names)
+    from gcs_planner.mission import build  # noqa: F401  (the submission's mission dry run)
+
     Scenario.from_dict({"bounds": {"x": [0, 1], "y": [0, 1]}, "start": [0.1, 0.1],
                         "goal": [0.9, 0.9]})
 
@@ -43,12 +53,13 @@ def create_app(settings: Settings | None = None, *,
                slot_factory: Callable[[int], WorkerSlot] | None = None) -> FastAPI:
     """The service. ``slot_factory`` replaces the worker processes (tests only)."""
     settings = settings or get_settings()
+    metrics = ServiceMetrics()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         await asyncio.to_thread(warm_up)
         store = AsyncStore(open_store(settings.store))
-        manager = JobManager(settings, store, slot_factory=slot_factory)
+        manager = JobManager(settings, store, slot_factory=slot_factory, metrics=metrics)
         try:
             await manager.start()
         except BaseException:
@@ -57,7 +68,7 @@ def create_app(settings: Settings | None = None, *,
             raise
         app.state.store = store
         app.state.manager = manager
-        app.state.uploader = Uploader(settings, store)
+        app.state.uploader = Uploader(settings, store, metrics=metrics)
         try:
             yield
         finally:
@@ -68,26 +79,26 @@ def create_app(settings: Settings | None = None, *,
             await store.close()
 
     app = FastAPI(title="gcs-planner", version=VERSION, description=DESCRIPTION,
-                  lifespan=lifespan)
+                  lifespan=lifespan, docs_url=None, redoc_url=None)
     app.state.settings = settings
     app.state.manager = None
+    app.state.metrics = metrics
     errors.install(app)
+    # outermost last: the request id and the catch-all 500 wrap everything, gzip the answers
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(GZipMiddleware, minimum_size=settings.gzip_min_bytes)
+    app.add_middleware(RequestContext)
     app.include_router(health.router)
-    # the key is declared (and so in the OpenAPI document) only when the service needs one
+    # the key is asked for only when the service has one
     secured = [Depends(require_api_key)] if settings.api_key is not None else []
     app.include_router(plans.router, dependencies=secured)
+    app.include_router(health.metrics_router, dependencies=secured)
+    docs.install(app)
 
-    def openapi() -> dict[str, Any]:
+    def build_openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
-            schema = get_openapi(title=app.title, version=app.version,
-                                 description=app.description, routes=app.routes)
-            scenario = Scenario.model_json_schema(ref_template="#/components/schemas/{model}")
-            components = schema.setdefault("components", {}).setdefault("schemas", {})
-            components.update(scenario.pop("$defs", {}))
-            components["Scenario"] = scenario
-            app.openapi_schema = schema
+            app.openapi_schema = openapi.build(app, settings, plans.accepted_scenario_types())
         return app.openapi_schema
 
-    app.openapi = openapi  # type: ignore[method-assign]
+    app.openapi = build_openapi  # type: ignore[method-assign]
     return app

@@ -59,7 +59,7 @@ class JobSummary(BaseModel):
     error: str | None = Field(None, description="Why the job failed, was interrupted or "
                               "cancelled (one line).")
     has_result: bool = Field(False, description="A result document is available.")
-    links: JobLinks
+    links: JobLinks = Field(description="URLs of the job's other resources.")
 
     @classmethod
     def of(cls, record: JobRecord, progress: dict[str, Any] | None = None) -> JobSummary:
@@ -126,7 +126,8 @@ class UploadResult(BaseModel):
     created_at: datetime = Field(description="When the upload finished (UTC).")
     endpoint: str = Field(description="Where it went.")
     verify: bool = Field(description="A read-back was asked for.")
-    status: Literal["succeeded", "failed"]
+    status: Literal["succeeded", "failed"] = Field(description="succeeded: accepted (and "
+                                                   "verified when asked).")
     ack: str | None = Field(None, description="MAV_MISSION_RESULT name of the final ACK.")
     verified: bool | None = Field(None, description="Read-back matched (null: not asked).")
     items: int = Field(description="Mission items sent.")
@@ -143,30 +144,14 @@ class UploadResult(BaseModel):
 
 
 class UploadList(BaseModel):
-    uploads: list[UploadResult]
+    uploads: list[UploadResult] = Field(description="Oldest first.")
 
 
 class Health(BaseModel):
-    status: Literal["ok", "starting", "stopping"]
-    version: str
-    workers: int
-    running: int
-    queued: int
-    max_queue: int
-    uptime_s: float
-
-
-class ErrorMessage(BaseModel):
-    detail: str
-
-
-class FieldIssue(BaseModel):
-    loc: list[str | int]
-    msg: str
-    type: str
-
-
-class FieldErrors(BaseModel):
-    """422 / 413: what is wrong, ``loc`` naming the field (``["body", "planner", "waypoints"]``)."""
-
-    detail: list[FieldIssue]
+    status: Literal["ok", "starting", "stopping"] = Field(description="ok: taking jobs.")
+    version: str = Field(description="The service's version.")
+    workers: int = Field(description="Planner worker processes.")
+    running: int = Field(description="Jobs being planned now.")
+    queued: int = Field(description="Jobs waiting for a worker.")
+    max_queue: int = Field(description="Jobs that may wait (GCS_MAX_QUEUE).")
+    uptime_s: float = Field(description="Seconds since the service started.")

@@ -34,7 +34,10 @@ class Settings(BaseSettings):
         description="When set, every endpoint except /healthz needs the header X-API-Key "
         "(or Authorization: Bearer KEY).",
     )
-    max_body_bytes: int = Field(1_000_000, ge=1024, description="Largest request body (413 above).")
+    max_body_bytes: int = Field(1_000_000, ge=1024,
+                                description="Largest request body, bytes (413 above).")
+    gzip_min_bytes: int = Field(1024, ge=0, description="Responses at least this large are "
+                                "gzip-compressed for clients that accept it.")
 
     # -- jobs -----------------------------------------------------------------------------------
     store: str = Field(
@@ -70,15 +73,36 @@ class Settings(BaseSettings):
         description="module:function the workers call as plan(scenario, progress=, should_stop=).",
     )
 
-    # -- limits on scenarios --------------------------------------------------------------------
-    max_waypoints: int = Field(60, ge=3)
-    max_population: int = Field(200, ge=4)
-    max_generations: int = Field(2000, ge=1)
-    max_dividing_points: int = Field(50, ge=1)
+    # -- limits on scenarios (422 above them, stated in the OpenAPI schema) --------------------
+    max_waypoints: int = Field(60, ge=3, description="Most planner.waypoints (N_w).")
+    max_population: int = Field(200, ge=4, description="Most planner.population (N_p).")
+    max_generations: int = Field(2000, ge=1, description="Most planner.generations.")
+    max_dividing_points: int = Field(50, ge=1, description="Most planner.dividing_points "
+                                     "(N_d).")
+    max_time_budget_s: float = Field(60.0, gt=0, description="Largest planner.time_budget_s, "
+                                     "seconds.")
     max_threats: int = Field(
         500, ge=0, description="Most missiles, and most radars, in a scenario."
     )
-    max_vias: int = Field(50, ge=0)
+    max_vias: int = Field(50, ge=0, description="Most vias in a scenario.")
+    max_coordinate: float = Field(
+        10_000.0, gt=0, description="Largest magnitude of a coordinate or a radius (bounds, "
+        "start, goal, vias, zones), scenario units.")
+    max_map_reach_m: float = Field(
+        2_000_000.0, gt=0, description="Farthest a corner of the map may lie from geo.origin "
+        "(bounds x geo.unit_m, and bounds.z x geo.vertical_unit_m), metres.")
+    max_number: float = Field(
+        1e9, gt=0, description="Largest magnitude of any number in a scenario (the seed "
+        "aside, which is up to 2**64 - 1).")
+    max_terrain_points: int = Field(250_000, ge=1, description="Most heights of a grid "
+                                    "terrain, or peaks of a Shekel terrain.")
+
+    # -- retention and retries ------------------------------------------------------------------
+    retention_days: float | None = Field(
+        None, gt=0, description="Finished jobs older than this (days since they finished) are "
+        "deleted, with their uploads, hourly; unset: kept for ever.")
+    idempotency_ttl_s: float = Field(
+        86_400.0, gt=0, description="How long an Idempotency-Key is remembered, seconds.")
 
     # -- upload ---------------------------------------------------------------------------------
     upload_allow: Annotated[list[str], NoDecode] = Field(
@@ -86,8 +110,9 @@ class Settings(BaseSettings):
         description="Hosts, host:port pairs or networks (CIDR) that uploads may go to; comma "
         "separated in the environment.",
     )
-    upload_timeout_s: float = Field(1.5, gt=0)
-    upload_retries: int = Field(5, ge=0)
+    upload_timeout_s: float = Field(1.5, gt=0, description="MAVLink per-message timeout of "
+                                    "an upload, seconds (a request may set its own).")
+    upload_retries: int = Field(5, ge=0, description="Resends per message of an upload.")
 
     @field_validator("upload_allow", mode="before")
     @classmethod

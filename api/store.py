@@ -66,6 +66,20 @@ class UploadRecord:
     elapsed_s: float = 0.0
 
 
+@dataclass(frozen=True)
+class IdempotencyRecord:
+    """An Idempotency-Key seen in ``scope`` (``plan``, or ``upload:JOB``): the request body's
+    ``fingerprint`` and, once the request has run, the ``resource`` it made (a job or upload
+    id; None while it runs)."""
+
+    scope: str
+    key: str
+    fingerprint: str
+    created_at: float
+    resource: str | None = None
+    status: int | None = None  # the HTTP status the request was answered with
+
+
 class JobStore(Protocol):
     """What the service needs from a store. Each method is one atomic operation."""
 
@@ -89,9 +103,35 @@ class JobStore(Protocol):
         """Jobs left queued or running, oldest first (what a restart must resume)."""
         ...
 
+    def count_by_status(self) -> dict[str, int]:
+        """Jobs in each state (states with none left out)."""
+        ...
+
+    def delete_job(self, job_id: str) -> bool:
+        """Remove a job with its uploads and idempotency keys; False when there was none."""
+        ...
+
+    def prune_jobs(self, finished_before: float) -> list[str]:
+        """Remove the jobs that finished before then (as delete_job does); their ids."""
+        ...
+
     def add_upload(self, upload: UploadRecord) -> None: ...
 
     def list_uploads(self, job_id: str) -> list[UploadRecord]: ...
+
+    def claim_key(self, record: IdempotencyRecord, *, expires_before: float
+                  ) -> IdempotencyRecord | None:
+        """Remember ``record`` unless its (scope, key) is already known and was made at or
+        after ``expires_before``: then the known one (and nothing changes)."""
+        ...
+
+    def settle_key(self, scope: str, key: str, resource: str, status: int) -> None:
+        """The request of a claimed key has made ``resource`` and was answered ``status``."""
+        ...
+
+    def release_key(self, scope: str, key: str) -> None:
+        """Forget a claimed key (its request failed: a retry may run it again)."""
+        ...
 
     def close(self) -> None: ...
 
@@ -136,6 +176,16 @@ CREATE TABLE IF NOT EXISTS uploads (
     elapsed_s REAL NOT NULL
 );
 CREATE INDEX IF NOT EXISTS uploads_job ON uploads (job_id, created_at);
+CREATE TABLE IF NOT EXISTS idempotency (
+    scope TEXT NOT NULL,
+    key TEXT NOT NULL,
+    fingerprint TEXT NOT NULL,
+    created_at REAL NOT NULL,
+    resource TEXT,
+    status INTEGER,
+    PRIMARY KEY (scope, key)
+);
+CREATE INDEX IF NOT EXISTS jobs_finished ON jobs (finished_at);
 """
 SCHEMA_VERSION = "1"
 
@@ -286,6 +336,71 @@ class SqliteJobStore:
         )
         return [self._job_from_row(row) for row in rows]
 
+    def count_by_status(self) -> dict[str, int]:
+        rows = self._read("SELECT status, COUNT(*) AS n FROM jobs GROUP BY status")
+        return {str(row["status"]): int(row["n"]) for row in rows}
+
+    def _delete(self, job_ids: list[str]) -> None:
+        """Inside a transaction: the jobs, their uploads and every key that names them."""
+        for job_id in job_ids:
+            self._db.execute("DELETE FROM idempotency WHERE scope = ? OR resource = ?",
+                             (f"upload:{job_id}", job_id))
+            self._db.execute("DELETE FROM uploads WHERE job_id = ?", (job_id,))
+            self._db.execute("DELETE FROM jobs WHERE id = ?", (job_id,))
+
+    def delete_job(self, job_id: str) -> bool:
+        try:
+            with self._transaction():
+                found = self._db.execute("SELECT 1 FROM jobs WHERE id = ?",
+                                         (job_id,)).fetchone() is not None
+                self._delete([job_id])
+        except sqlite3.Error as exc:
+            raise StoreError(f"cannot delete job {job_id}: {exc}") from None
+        return found
+
+    def prune_jobs(self, finished_before: float) -> list[str]:
+        marks = ", ".join("?" for _ in FINAL_STATES)
+        try:
+            with self._transaction():
+                ids = [row[0] for row in self._db.execute(
+                    f"SELECT id FROM jobs WHERE status IN ({marks}) AND finished_at < ?",
+                    (*FINAL_STATES, finished_before))]
+                self._delete(ids)
+        except sqlite3.Error as exc:
+            raise StoreError(f"cannot prune jobs: {exc}") from None
+        return ids
+
+    # -- idempotency keys -----------------------------------------------------------------------
+    def claim_key(self, record: IdempotencyRecord, *, expires_before: float
+                  ) -> IdempotencyRecord | None:
+        try:
+            with self._transaction():
+                self._db.execute("DELETE FROM idempotency WHERE created_at < ?",
+                                 (expires_before,))
+                row = self._db.execute(
+                    "SELECT scope, key, fingerprint, created_at, resource, status FROM idempotency "
+                    "WHERE scope = ? AND key = ?", (record.scope, record.key)).fetchone()
+                if row is not None:
+                    return IdempotencyRecord(*row)
+                self._db.execute(
+                    "INSERT INTO idempotency (scope, key, fingerprint, created_at, resource) "
+                    "VALUES (?, ?, ?, ?, ?)", (record.scope, record.key, record.fingerprint,
+                                               record.created_at, record.resource))
+        except sqlite3.Error as exc:
+            raise StoreError(f"cannot record an idempotency key: {exc}") from None
+        return None
+
+    def settle_key(self, scope: str, key: str, resource: str, status: int) -> None:
+        with self._transaction():
+            self._db.execute(
+                "UPDATE idempotency SET resource = ?, status = ? WHERE scope = ? AND key = ?",
+                (resource, status, scope, key))
+
+    def release_key(self, scope: str, key: str) -> None:
+        with self._transaction():
+            self._db.execute("DELETE FROM idempotency WHERE scope = ? AND key = ?",
+                             (scope, key))
+
     # -- uploads --------------------------------------------------------------------------------
     def add_upload(self, upload: UploadRecord) -> None:
         names = [f.name for f in fields(upload)]
@@ -366,6 +481,25 @@ class AsyncStore:
     async def unfinished_jobs(self) -> list[JobRecord]:
         return await self.call(self.sync.unfinished_jobs)
 
+    async def count_by_status(self) -> dict[str, int]:
+        return await self.call(self.sync.count_by_status)
+
+    async def delete_job(self, job_id: str) -> bool:
+        return await self.call(self.sync.delete_job, job_id)
+
+    async def prune_jobs(self, finished_before: float) -> list[str]:
+        return await self.call(self.sync.prune_jobs, finished_before)
+
+    async def claim_key(self, record: IdempotencyRecord, *, expires_before: float
+                        ) -> IdempotencyRecord | None:
+        return await self.call(self.sync.claim_key, record, expires_before=expires_before)
+
+    async def settle_key(self, scope: str, key: str, resource: str, status: int) -> None:
+        await self.call(self.sync.settle_key, scope, key, resource, status)
+
+    async def release_key(self, scope: str, key: str) -> None:
+        await self.call(self.sync.release_key, scope, key)
+
     async def add_upload(self, upload: UploadRecord) -> None:
         await self.call(self.sync.add_upload, upload)
 
@@ -378,6 +512,7 @@ class AsyncStore:
 
 
 __all__ = [
-    "ACTIVE_STATES", "FINAL_STATES", "STATES", "AsyncStore", "JobRecord", "JobStore",
+    "ACTIVE_STATES", "FINAL_STATES", "STATES", "AsyncStore", "IdempotencyRecord", "JobRecord",
+    "JobStore",
     "SqliteJobStore", "StoreError", "UploadRecord", "open_store",
 ]

@@ -5,16 +5,20 @@ from __future__ import annotations
 
 import asyncio
 import ipaddress
+import logging
 import time
 import uuid
 from typing import Any
 
 from api.errors import JobNotReadyError, UploadFailedError
+from api.metrics import ServiceMetrics
 from api.models import UploadRequest, UploadResult
 from api.settings import Settings
 from api.store import AsyncStore, JobRecord, UploadRecord
 from gcs_planner.errors import EndpointNotAllowed, GcsPlannerError, LinkError, TransferError
 from gcs_planner.mavlink.link import parse_endpoint
+
+log = logging.getLogger("gcs_planner.service")
 
 
 def endpoint_allowed(endpoint: str, allow: list[str]) -> bool:
@@ -60,9 +64,11 @@ def endpoint_allowed(endpoint: str, allow: list[str]) -> bool:
 class Uploader:
     """Runs uploads for the service."""
 
-    def __init__(self, settings: Settings, store: AsyncStore, *, concurrency: int = 4) -> None:
+    def __init__(self, settings: Settings, store: AsyncStore, *, concurrency: int = 4,
+                 metrics: ServiceMetrics | None = None) -> None:
         self.settings = settings
         self.store = store
+        self.metrics = metrics
         self._locks: dict[str, asyncio.Lock] = {}
         self._slots = asyncio.Semaphore(concurrency)
 
@@ -101,6 +107,11 @@ class Uploader:
                   else _error_fields(error, request))},
         )
         await self.store.add_upload(record)
+        if self.metrics is not None:
+            self.metrics.upload(record.status, record.ack)
+        log.info("upload %s to %s %s", record.id, record.endpoint, record.status,
+                 extra={"job_id": job.id, "status": record.status, "ack": record.ack,
+                        "duration_s": record.elapsed_s})
         if error is not None:
             raise UploadFailedError(upload_document(record), error)
         return record

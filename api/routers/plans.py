@@ -8,14 +8,23 @@ import logging
 from collections.abc import AsyncIterator
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Path, Query, Request, Response
+from fastapi import APIRouter, Header, Path, Query, Request, Response
+from pydantic import ValidationError
 from sse_starlette import EventSourceResponse, ServerSentEvent
 
+from api.conditional import conditional
 from api.deps import ManagerDep, SettingsDep, StoreDep, UploaderDep
-from api.errors import FieldError, JobNotFoundError, JobNotReadyError
+from api.errors import (
+    InvalidInput,
+    JobNotFoundError,
+    JobNotReadyError,
+    QueueFullError,
+    UploadFailedError,
+)
+from api.idempotency import PARAMETER as IDEMPOTENCY_PARAMETER
+from api.idempotency import Idempotency
+from api.logs import job_id_var
 from api.models import (
-    ErrorMessage,
-    FieldErrors,
     JobList,
     JobState,
     JobStatus,
@@ -25,12 +34,16 @@ from api.models import (
     UploadRequest,
     UploadResult,
 )
-from api.settings import Settings
 from api.store import JobRecord
-from gcs_planner.errors import ScenarioError
+from api.validation import (
+    GEOJSON_MEDIA_TYPE,
+    JSON_MEDIA_TYPE,
+    body_issues,
+    check_media_type,
+    parse_json,
+    parse_scenario,
+)
 from gcs_planner.result import Progress
-from gcs_planner.scenario import Scenario, check_vias
-from gcs_planner.terrain import terrain_from_spec
 
 log = logging.getLogger("gcs_planner.service")
 
@@ -38,88 +51,68 @@ router = APIRouter(tags=["plans"])
 
 JobId = Annotated[str, Path(description="The job's id, as POST /plan answered it.",
                              max_length=64)]
+IdempotencyKey = Annotated[str | None, Header(alias="Idempotency-Key",
+                                              include_in_schema=False)]
 
-_NOT_FOUND: dict[int | str, dict[str, Any]] = {
-    404: {"model": ErrorMessage, "description": "No job with this id."},
-}
-_AUTH: dict[int | str, dict[str, Any]] = {
-    401: {"model": ErrorMessage, "description": "The service needs an API key."},
-}
-_INVALID: dict[int | str, dict[str, Any]] = {
-    422: {"model": FieldErrors, "description": "Invalid input; `loc` names the field."},
-}
-_TOO_LARGE: dict[int | str, dict[str, Any]] = {
-    413: {"model": FieldErrors, "description": "The request body is larger than the cap."},
-}
-
-#: POST /plan takes the library's Scenario (SPEC §1); it is validated by Scenario.from_dict so
-#: that errors name the field the way the CLI does, and the service's caps apply on top.
-_SCENARIO_BODY = {
-    "requestBody": {
-        "required": True,
-        "content": {"application/json": {
-            "schema": {"$ref": "#/components/schemas/Scenario"},
-            "examples": {"small": {"summary": "Two threats, 10 generations", "value": {
-                "name": "example", "bounds": {"x": [0, 10], "y": [0, 10]},
-                "start": [0.5, 0.5], "goal": [9.6, 9.6],
-                "missiles": [{"at": [4.0, 5.0]}], "radars": [{"at": [4.0, 5.0]}],
-                "planner": {"waypoints": 7, "population": 10, "generations": 10, "seed": 1},
-            }}},
-        }},
-        "description": "A scenario, SPEC §1 (version 1).",
-    }
+#: Error answers each operation may give (bodies: problem+json; see api/openapi.py).
+Responses = dict[int | str, dict[str, Any]]
+_AUTH: Responses = {
+    401: {"description": "The service needs an API key (X-API-Key or a bearer token)."}}
+_NOT_FOUND: Responses = {404: {"description": "No job with this id."}}
+_INVALID: Responses = {
+    422: {"description": "Invalid input: `errors` lists every invalid field with its path."}}
+_BODY: Responses = {
+    413: {"description": "The request body is larger than GCS_MAX_BODY_BYTES."},
+    415: {"description": "The body is not JSON (Content-Type application/json, UTF-8)."},
 }
 
 
-# -- helpers ---------------------------------------------------------------------------------------
-def status_of(record: JobRecord, progress: dict[str, Any] | None) -> JobStatus:
-    """The job with its result document (when it has one)."""
-    return JobStatus(**dict(JobSummary.of(record, progress)), result=record.result)
-
-
-def parse_scenario(raw: bytes, settings: Settings) -> Scenario:
-    """The request body as a Scenario within the service's caps, or FieldError / ScenarioError."""
+def geojson_converter() -> Any | None:
+    """The library's GeoJSON scenario import, when this build has it."""
     try:
-        data = json.loads(raw)
-    except (ValueError, RecursionError) as exc:
-        raise FieldError(["body"], f"not valid JSON: {exc}", kind="json_invalid") from None
-    try:
-        scenario = Scenario.from_dict(data)
-    except ScenarioError:
-        raise
-    except (ValueError, TypeError, ArithmeticError, RecursionError) as exc:
-        raise FieldError(["body"], f"invalid scenario: {exc}") from None
-    caps = (
-        (("planner", "waypoints"), scenario.planner.waypoints, settings.max_waypoints),
-        (("planner", "population"), scenario.planner.population, settings.max_population),
-        (("planner", "generations"), scenario.planner.generations, settings.max_generations),
-        (("planner", "dividing_points"), scenario.planner.dividing_points,
-         settings.max_dividing_points),
-        (("missiles",), len(scenario.missiles), settings.max_threats),
-        (("radars",), len(scenario.radars), settings.max_threats),
-        (("vias",), len(scenario.vias), settings.max_vias),
-    )
-    for loc, value, cap in caps:
-        if value > cap:
-            raise FieldError(["body", *loc], f"{value} is above this service's limit of {cap}",
-                             kind="less_than_equal")
-    # what the validator cannot check without the terrain's heights, before any job runs
-    check_vias(scenario, terrain_from_spec(scenario.terrain))
-    return scenario
+        from gcs_planner.imports import geojson  # type: ignore[import-not-found,unused-ignore]
+    except ImportError:
+        return None
+    return getattr(geojson, "scenario_from_geojson", None)
 
 
-async def _job(manager: ManagerDep, job_id: str) -> tuple[JobRecord, dict[str, Any] | None]:
-    return await manager.get(job_id)
+def accepted_scenario_types() -> tuple[str, ...]:
+    converter = geojson_converter()
+    return (JSON_MEDIA_TYPE, GEOJSON_MEDIA_TYPE) if converter else (JSON_MEDIA_TYPE,)
+
+
+def status_document(record: JobRecord, progress: dict[str, Any] | None) -> dict[str, Any]:
+    """The job with its stored result document, as JSON types (the result is served as it was
+    validated when the worker delivered it)."""
+    doc: dict[str, Any] = JobSummary.of(record, progress).model_dump(mode="json")
+    doc["result"] = record.result
+    return doc
+
+
+def _json(doc: Any) -> bytes:
+    return json.dumps(doc, separators=(",", ":"), allow_nan=False).encode()
+
+
+def _job_response(record: JobRecord, status_code: int, *, replayed: bool = False) -> Response:
+    headers = {"Location": f"/plan/{record.id}"}
+    if replayed:
+        headers["Idempotent-Replayed"] = "true"
+    return Response(_json(status_document(record, None)), status_code=status_code,
+                    media_type="application/json", headers=headers)
 
 
 # -- jobs ------------------------------------------------------------------------------------------
 @router.post(
     "/plan", status_code=202, operation_id="submit_plan", response_model=JobStatus,
     summary="Submit a scenario",
-    openapi_extra=_SCENARIO_BODY,
+    openapi_extra={"parameters": [IDEMPOTENCY_PARAMETER]},
     responses={
         202: {"description": "Accepted; the job is queued. `Location` is its URL.",
-              "headers": {"Location": {"schema": {"type": "string"}}},
+              "headers": {"Location": {"schema": {"type": "string"},
+                                       "description": "The job's URL."},
+                          "Idempotent-Replayed": {"schema": {"type": "string"},
+                                                  "description": "`true` when this answers "
+                                                  "a repeated Idempotency-Key."}},
               "links": {
                   name: {"operationId": op, "parameters": {"job_id": "$response.body#/id"}}
                   for name, op in (("GetJob", "get_plan"), ("FollowJob", "plan_events"),
@@ -127,28 +120,51 @@ async def _job(manager: ManagerDep, job_id: str) -> tuple[JobRecord, dict[str, A
                                    ("UploadMission", "upload_plan"),
                                    ("ListUploads", "plan_uploads"), ("CancelJob", "cancel_plan"))
               }},
-        **_AUTH, **_TOO_LARGE, **_INVALID,
-        503: {"model": ErrorMessage, "description": "The queue is full (see Retry-After).",
-              "headers": {"Retry-After": {"schema": {"type": "integer"}}}},
+        **_AUTH, **_BODY, **_INVALID,
+        409: {"description": "A request with this Idempotency-Key is still running."},
+        503: {"description": "The queue is full (see Retry-After).",
+              "headers": {"Retry-After": {"schema": {"type": "integer"},
+                                          "description": "Seconds to wait."}}},
     },
 )
-async def submit_plan(request: Request, response: Response, manager: ManagerDep,
-                      settings: SettingsDep) -> JobStatus:
-    """Queue a planning job for the scenario in the body and answer at once (202)."""
+async def submit_plan(request: Request, manager: ManagerDep, settings: SettingsDep,
+                      store: StoreDep, idempotency_key: IdempotencyKey = None) -> Response:
+    """Queue a planning job for the scenario in the body and answer at once (202). Every input
+    that would make planning fail is refused here (422, every problem listed)."""
+    kind = check_media_type(request.headers.get("content-type"), accepted_scenario_types())
     raw = await request.body()
-    scenario = await asyncio.to_thread(parse_scenario, raw, settings)
-    record = await manager.submit(scenario)
-    response.headers["Location"] = f"/plan/{record.id}"
-    return status_of(record, None)
+    data = await asyncio.to_thread(parse_json, raw)
+    if kind == GEOJSON_MEDIA_TYPE:
+        converter = geojson_converter()
+        assert converter is not None
+        data = await asyncio.to_thread(converter, data)
+    keys = Idempotency(store, settings)
+    known = await keys.begin("plan", idempotency_key, data)
+    if known is not None and known.resource is not None:
+        record, _ = await manager.get(known.resource)
+        return _job_response(record, 202, replayed=True)
+    try:
+        scenario = await asyncio.to_thread(parse_scenario, data, settings)
+        record = await manager.submit(scenario)
+    except (InvalidInput, QueueFullError) as exc:
+        await keys.abandon("plan", idempotency_key)
+        manager.metrics.refused.labels(str(503 if isinstance(exc, QueueFullError)
+                                           else exc.status)).inc()
+        raise
+    except BaseException:
+        await keys.abandon("plan", idempotency_key)
+        raise
+    await keys.done("plan", idempotency_key, record.id, 202)
+    return _job_response(record, 202)
 
 
 @router.get("/plans", response_model=JobList, operation_id="list_plans", summary="List jobs",
-            responses={**_AUTH})
+            responses={**_AUTH, **_INVALID})
 async def list_plans(
     manager: ManagerDep, store: StoreDep,
     status: Annotated[JobState | None, Query(description="Only jobs in this state.")] = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0, le=1_000_000_000)] = 0,
+    limit: Annotated[int, Query(ge=1, le=500, description="Page size.")] = 50,
+    offset: Annotated[int, Query(ge=0, le=1_000_000_000, description="Jobs to skip.")] = 0,
 ) -> JobList:
     """Jobs, newest first, without their result documents."""
     records = await store.list_jobs(status=status, limit=limit, offset=offset)
@@ -160,25 +176,60 @@ async def list_plans(
     return JobList(jobs=jobs, total=total, limit=limit, offset=offset)
 
 
+_CONDITIONAL: Responses = {
+    200: {"headers": {"ETag": {"schema": {"type": "string"},
+                               "description": "A weak tag of this answer; send it back in "
+                               "If-None-Match to get 304 while nothing changed."}}},
+    304: {"description": "Not modified: the If-None-Match tag is still current."},
+}
+
+
+async def _get_plan(request: Request, job_id: str, manager: ManagerDep) -> Response:
+    job_id_var.set(job_id)
+    record, progress = await manager.get(job_id)
+    body = await asyncio.to_thread(_json, status_document(record, progress))
+    return conditional(request, body, "application/json")
+
+
 @router.get("/plan/{job_id}", response_model=JobStatus, summary="A job's status and result",
-            operation_id="get_plan",
-            responses={**_AUTH, **_NOT_FOUND})
-async def get_plan(job_id: JobId, manager: ManagerDep) -> JobStatus:
+            operation_id="get_plan", responses={**_CONDITIONAL, **_AUTH, **_NOT_FOUND})
+async def get_plan(request: Request, job_id: JobId, manager: ManagerDep) -> Response:
     """Status, progress (generation of generations, best metrics so far) and, once there is
-    one, the result (SPEC §3)."""
-    record, progress = await _job(manager, job_id)
-    return status_of(record, progress)
+    one, the result (SPEC §3). Conditional on If-None-Match."""
+    return await _get_plan(request, job_id, manager)
 
 
-@router.delete("/plan/{job_id}", response_model=JobStatus, summary="Cancel a job",
-               operation_id="cancel_plan",
-               responses={**_AUTH, **_NOT_FOUND})
-async def cancel_plan(job_id: JobId, manager: ManagerDep) -> JobStatus:
+@router.head("/plan/{job_id}", summary="A job's headers", operation_id="head_plan",
+             response_class=Response,
+             responses={200: {"description": "The headers GET would send (ETag, "
+                              "Content-Length), no body."}, 304: _CONDITIONAL[304],
+                        **_AUTH, **_NOT_FOUND})
+async def head_plan(request: Request, job_id: JobId, manager: ManagerDep) -> Response:
+    return await _get_plan(request, job_id, manager)
+
+
+@router.delete(
+    "/plan/{job_id}", response_model=JobStatus, summary="Cancel or purge a job",
+    operation_id="cancel_plan",
+    responses={204: {"description": "Purged: the job, its result and its uploads are gone."},
+               **_AUTH, **_NOT_FOUND,
+               409: {"description": "purge=true for a job that is still queued or running."},
+               **_INVALID})
+async def cancel_plan(
+    job_id: JobId, manager: ManagerDep,
+    purge: Annotated[bool, Query(description="Remove a finished job with its result and "
+                                 "uploads (204) instead of cancelling.")] = False,
+) -> Any:
     """Cancel a queued or running job; answers once it has stopped (within about a second).
     A running job keeps the best path it found so far as its result. A finished job is left
-    as it is."""
+    as it is, unless ``purge=true`` removes it."""
+    job_id_var.set(job_id)
+    if purge:
+        await manager.purge(job_id)
+        return Response(status_code=204)
     record = await manager.cancel(job_id)
-    return status_of(record, record.progress)
+    return Response(_json(status_document(record, record.progress)),
+                    media_type="application/json")
 
 
 #: One event of GET /plan/{id}/events; ``data`` is JSON (JobSummary or Progress).
@@ -202,8 +253,7 @@ class EventStream(EventSourceResponse):
 
 def _summary_event(kind: str, record: JobRecord, progress: dict[str, Any] | None
                    ) -> ServerSentEvent:
-    return ServerSentEvent(event=kind,
-                           data=JobSummary.of(record, progress).model_dump_json())
+    return ServerSentEvent(event=kind, data=JobSummary.of(record, progress).model_dump_json())
 
 
 def _progress_event(report: dict[str, Any]) -> ServerSentEvent:
@@ -225,9 +275,7 @@ def _progress_event(report: dict[str, Any]) -> ServerSentEvent:
                              "job). A comment line every 15 s keeps idle proxies from closing "
                              "the stream.",
               "content": {"text/event-stream": {"schema": _SSE_EVENT}}},
-        **{code: {"description": doc["description"], "content": {"application/json": {
-            "schema": {"$ref": "#/components/schemas/ErrorMessage"}}}}
-           for code, doc in {**_AUTH, **_NOT_FOUND}.items()},
+        **_AUTH, **_NOT_FOUND,
     },
 )
 async def plan_events(job_id: JobId, manager: ManagerDep) -> EventStream:
@@ -275,23 +323,15 @@ _MISSION_CONTENT = {
     "text/plain": {"schema": {"type": "string"}},
     "application/vnd.google-earth.kml+xml": {"schema": {"type": "string"}},
 }
+FormatQuery = Annotated[MissionFormat, Query(
+    description="Export format: items (MISSION_ITEM_INT JSON), qgc (QGroundControl .plan), "
+                "wpl (QGC WPL 110 text), geojson (path and threat circles), kml.")]
 
 
-@router.get(
-    "/plan/{job_id}/mission", response_class=Response, operation_id="plan_mission",
-    summary="Export the job's mission",
-    responses={
-        200: {"description": "The mission (SPEC §4) in the chosen format: items and qgc "
-                             "JSON, wpl text, GeoJSON, KML.", "content": _MISSION_CONTENT},
-        **_AUTH, **_NOT_FOUND,
-        409: {"model": ErrorMessage, "description": "The job has no result (yet)."},
-    },
-)
-async def plan_mission(
-    job_id: JobId, manager: ManagerDep,
-    format: Annotated[MissionFormat, Query(description="Export format.")] = "items",
-) -> Response:
-    record, _ = await _job(manager, job_id)
+async def _mission(request: Request, job_id: str, manager: ManagerDep,
+                   format: MissionFormat) -> Response:
+    job_id_var.set(job_id)
+    record, _ = await manager.get(job_id)
     if record.result is None:
         raise JobNotReadyError(f"job {job_id} is {record.status} and has no result")
     from gcs_planner.mission import MEDIA_TYPES, SUFFIXES, build_mission, export_mission
@@ -299,45 +339,131 @@ async def plan_mission(
 
     result_doc = record.result
 
-    def export() -> str:
-        return export_mission(build_mission(PlanResult.from_dict(result_doc)), format)
+    def export() -> bytes:
+        return export_mission(build_mission(PlanResult.from_dict(result_doc)), format).encode()
 
-    text = await asyncio.to_thread(export)
+    body = await asyncio.to_thread(export)
     filename = f"{record.scenario_name or 'mission'}-{job_id[:8]}{SUFFIXES[format]}"
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in filename)
-    return Response(text, media_type=MEDIA_TYPES[format],
-                    headers={"Content-Disposition": f'attachment; filename="{safe}"'})
+    return conditional(request, body, MEDIA_TYPES[format],
+                       {"Content-Disposition": f'attachment; filename="{safe}"'})
+
+
+@router.get(
+    "/plan/{job_id}/mission", response_class=Response, operation_id="plan_mission",
+    summary="Export the job's mission",
+    responses={
+        200: {"description": "The mission (SPEC §4) in the chosen format: items and qgc "
+                             "JSON, wpl text, GeoJSON, KML.", "content": _MISSION_CONTENT,
+              **_CONDITIONAL[200]},
+        304: _CONDITIONAL[304], **_AUTH, **_NOT_FOUND, **_INVALID,
+        409: {"description": "The job has no result (yet), or its mission cannot be built."},
+    },
+)
+async def plan_mission(request: Request, job_id: JobId, manager: ManagerDep,
+                       format: FormatQuery = "items") -> Response:
+    """The job's mission as a download. Conditional on If-None-Match."""
+    return await _mission(request, job_id, manager, format)
+
+
+@router.head(
+    "/plan/{job_id}/mission", response_class=Response, operation_id="head_plan_mission",
+    summary="The mission export's headers",
+    responses={200: {"description": "The headers GET would send, no body."},
+               304: _CONDITIONAL[304], **_AUTH, **_NOT_FOUND, **_INVALID,
+               409: {"description": "The job has no result (yet)."}},
+)
+async def head_plan_mission(request: Request, job_id: JobId, manager: ManagerDep,
+                            format: FormatQuery = "items") -> Response:
+    return await _mission(request, job_id, manager, format)
+
+
+_UPLOAD_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {JSON_MEDIA_TYPE: {
+            "schema": {"$ref": "#/components/schemas/UploadRequest"},
+            "examples": {"mock": {"summary": "The mock autopilot of make run",
+                                  "value": {"endpoint": "udpout:127.0.0.1:14550",
+                                            "verify": True}}},
+        }},
+    },
+    "parameters": [IDEMPOTENCY_PARAMETER],
+}
+
+
+def parse_upload(raw: bytes) -> UploadRequest:
+    data = parse_json(raw)
+    try:
+        return UploadRequest.model_validate(data)
+    except ValidationError as exc:
+        raise InvalidInput(body_issues(exc)) from None
 
 
 @router.post(
     "/plan/{job_id}/upload", response_model=UploadResult, operation_id="upload_plan",
-    summary="Upload the job's mission",
+    summary="Upload the job's mission", openapi_extra=_UPLOAD_BODY,
     responses={
+        200: {"description": "The vehicle accepted the mission (and it read back equal)."},
         **_AUTH,
-        403: {"model": ErrorMessage, "description": "The endpoint is not in the allow-list."},
+        403: {"description": "The endpoint is not in the allow-list (GCS_UPLOAD_ALLOW)."},
         **_NOT_FOUND,
-        409: {"model": ErrorMessage, "description": "The job has no result (yet)."},
-        **_TOO_LARGE, **_INVALID,
-        502: {"model": UploadResult, "description": "The vehicle refused the mission or the "
-                                                    "link failed; the outcome is recorded."},
-        504: {"model": UploadResult, "description": "The vehicle stopped answering."},
+        409: {"description": "The job has no result (yet), or a request with this "
+                             "Idempotency-Key is still running."},
+        **_BODY, **_INVALID,
+        502: {"description": "The vehicle refused the mission or the link failed; `upload` is "
+                             "the recorded outcome."},
+        504: {"description": "The vehicle stopped answering; `upload` is the recorded "
+                             "outcome."},
     },
 )
-async def upload_plan(job_id: JobId, body: UploadRequest, manager: ManagerDep,
-                      uploader: UploaderDep) -> UploadResult:
+async def upload_plan(request: Request, job_id: JobId, manager: ManagerDep,
+                      uploader: UploaderDep, store: StoreDep, settings: SettingsDep,
+                      idempotency_key: IdempotencyKey = None) -> Any:
     """Upload the job's mission over MAVLink (SPEC §5), optionally verified by reading it back,
     and record the outcome. Runs off the event loop; one upload per endpoint at a time."""
+    job_id_var.set(job_id)
+    check_media_type(request.headers.get("content-type"), (JSON_MEDIA_TYPE,))
+    body = parse_upload(await request.body())
+    record, _ = await manager.get(job_id)
     uploader.check(body.endpoint)
-    record, _ = await _job(manager, job_id)
-    outcome = await uploader.upload(record, body)
+    scope = f"upload:{job_id}"
+    keys = Idempotency(store, settings)
+    known = await keys.begin(scope, idempotency_key, body.model_dump(mode="json"))
+    if known is not None and known.resource is not None:
+        recorded = next((u for u in await store.list_uploads(job_id)
+                         if u.id == known.resource), None)
+        if recorded is not None:
+            return _upload_replay(UploadResult.of(recorded), known.status or 200)
+    try:
+        outcome = await uploader.upload(record, body)
+    except UploadFailedError as exc:
+        from api.errors import status_for
+
+        await keys.done(scope, idempotency_key, exc.record["id"], status_for(exc.cause))
+        raise
+    except BaseException:
+        await keys.abandon(scope, idempotency_key)
+        raise
+    await keys.done(scope, idempotency_key, outcome.id, 200)
     return UploadResult.of(outcome)
 
 
+def _upload_replay(upload: UploadResult, status: int) -> Response:
+    from api.errors import problem
+
+    if status == 200:
+        return Response(upload.model_dump_json(), media_type="application/json",
+                        headers={"Idempotent-Replayed": "true"})
+    return problem(status, upload.error or "the upload failed",
+                   headers={"Idempotent-Replayed": "true"},
+                   extra={"upload": upload.model_dump(mode="json")})
+
+
 @router.get("/plan/{job_id}/uploads", response_model=UploadList, operation_id="plan_uploads",
-            summary="A job's uploads",
-            responses={**_AUTH, **_NOT_FOUND})
+            summary="A job's uploads", responses={**_AUTH, **_NOT_FOUND})
 async def plan_uploads(job_id: JobId, manager: ManagerDep, store: StoreDep) -> UploadList:
-    await _job(manager, job_id)
+    """Every upload of the job, oldest first."""
+    await manager.get(job_id)
     records = await store.list_uploads(job_id)
     return UploadList(uploads=[UploadResult.of(r) for r in records])
-

@@ -20,10 +20,10 @@ json() {
   python3 -c 'import json, sys; d = json.load(sys.stdin); v = eval(sys.argv[1]); print(v if isinstance(v, str) else json.dumps(v))' "$1"
 }
 
-# fail: print the service's one-line reason and exit 1.
+# fail: print the service's reason (a problem document: detail, every invalid field) and exit 1.
 fail() {
   local detail
-  detail=$(json 'd["detail"] if isinstance(d.get("detail"), str) else "; ".join(".".join(map(str, e["loc"])) + ": " + e["msg"] for e in d["detail"]) if "detail" in d else d.get("error") or d' \
+  detail=$(json '"; ".join([d.get("detail") or d.get("title") or str(d)] + [".".join(map(str, e["loc"])) + ": " + e["msg"] for e in d.get("errors") or []][1:]) + ("  [request %s]" % d["request_id"] if d.get("request_id") else "")' \
     < "$body_file" 2>/dev/null) || detail=$(cat "$body_file")
   echo "$(basename "$0"): HTTP $status: $detail" >&2
   exit 1

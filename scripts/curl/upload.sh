@@ -15,7 +15,7 @@ request POST "/plan/$1/upload" -H 'Content-Type: application/json' \
   --data-binary "{\"endpoint\": \"$2\", \"verify\": $verify}"
 case $status in
   200|502|504)
-    json '"upload %s %s: %s, %d items, %s%s" % (d["id"], d["status"], d["ack"] or "no ACK", d["items"], {True: "verified", False: "NOT verified", None: "not verified (not asked)"}[d["verified"]], ("\nerror: " + d["error"] + ("  (the vehicle may hold a partial mission)" if d["partial"] else "")) if d["error"] else "")' < "$body_file"
+    json '(lambda d: "upload %s %s: %s, %d items, %s%s" % (d["id"], d["status"], d["ack"] or "no ACK", d["items"], {True: "verified", False: "NOT verified", None: "not verified (not asked)"}[d["verified"]], ("\nerror: " + d["error"] + ("  (the vehicle may hold a partial mission)" if d["partial"] else "")) if d["error"] else ""))(d.get("upload", d))' < "$body_file"
     [ "$status" = 200 ] ;;
   *) fail ;;
 esac

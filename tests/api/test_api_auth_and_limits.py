@@ -27,7 +27,8 @@ def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
 def test_without_the_key_every_endpoint_but_health_answers_401(client: Any, path: str) -> None:
     response = client.get(path)
     assert response.status_code == 401
-    assert response.headers["www-authenticate"] == "ApiKey"
+    assert response.headers["www-authenticate"].startswith("Bearer")
+    assert response.headers["content-type"] == "application/problem+json"
     assert client.get(path, headers={"X-API-Key": "wrong"}).status_code == 401
 
 
@@ -55,4 +56,4 @@ def test_more_threats_than_the_cap_get_422_naming_the_list(client: Any, field: s
     doc[field] = [{"at": [5, 5]}] * 11
     response = client.post("/plan", json=doc, headers={"X-API-Key": KEY})
     assert response.status_code == 422
-    assert response.json()["detail"][0]["loc"] == ["body", field]
+    assert response.json()["errors"][0]["loc"] == ["body", field]

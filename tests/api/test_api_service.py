@@ -191,7 +191,7 @@ def test_invalid_scenarios_get_422_naming_the_field(client: Any, change: Any,
         pytest.skip("covered with a larger body cap in test_api_limits")
     response = client.post("/plan", content=body, headers={"content-type": "application/json"})
     assert response.status_code == 422, response.text
-    issue = response.json()["detail"][0]
+    issue = response.json()["errors"][0]
     assert issue["loc"] == loc and issue["msg"]
 
 
@@ -199,7 +199,7 @@ def test_invalid_scenarios_get_422_naming_the_field(client: Any, change: Any,
 def test_malformed_bodies_get_422_naming_the_body(client: Any, body: bytes) -> None:
     response = client.post("/plan", content=body, headers={"content-type": "application/json"})
     assert response.status_code == 422, response.text
-    assert response.json()["detail"][0]["loc"][0] == "body"
+    assert response.json()["errors"][0]["loc"][0] == "body"
 
 
 def test_an_oversized_body_gets_413_naming_the_body(client: Any) -> None:
@@ -207,7 +207,7 @@ def test_an_oversized_body_gets_413_naming_the_body(client: Any) -> None:
     doc["name"] = "x" * 60_000
     response = client.post("/plan", json=doc)
     assert response.status_code == 413
-    assert response.json()["detail"][0]["loc"] == ["body"]
+    assert response.json()["errors"][0]["loc"] == ["body"]
 
     def chunks() -> Iterator[bytes]:  # no Content-Length: the cap holds for chunked bodies too
         for _ in range(70):
@@ -243,7 +243,7 @@ def test_a_finished_job_exports_its_mission_in_each_format(client: Any, fmt: str
 def test_an_unknown_mission_format_is_422(client: Any) -> None:
     response = client.get("/plan/whatever/mission", params={"format": "gpx"})
     assert response.status_code == 422
-    assert response.json()["detail"][0]["loc"] == ["query", "format"]
+    assert response.json()["errors"][0]["loc"] == ["query", "format"]
 
 
 @pytest.mark.parametrize("endpoint", [
@@ -263,7 +263,7 @@ def test_uploads_to_endpoints_outside_the_allow_list_are_refused_with_403(
 def test_a_malformed_upload_endpoint_is_422(client: Any) -> None:
     response = client.post("/plan/x/upload", json={"endpoint": "serial:/dev/ttyUSB0"})
     assert response.status_code == 422
-    assert response.json()["detail"][0]["loc"] == ["body", "endpoint"]
+    assert response.json()["errors"][0]["loc"] == ["body", "endpoint"]
 
 
 def test_health_is_cheap_and_reports_the_load(client: Any) -> None:

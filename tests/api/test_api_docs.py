@@ -1,0 +1,104 @@
+"""/docs and /redoc work with no network: every asset comes from the service itself; and the
+OpenAPI document is complete (every scenario field described, caps, problem bodies, security,
+examples)."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from typing import Any
+from urllib.parse import urljoin
+
+import pytest
+from api_helpers import TestClient
+
+from api.main import create_app
+from api.settings import Settings
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
+    store = tmp_path_factory.mktemp("docs") / "jobs.sqlite3"
+    settings = Settings(store=f"sqlite:///{store}", workers=1,
+                        plan_function="api_fakes:fake_plan", worker_nice=0,
+                        max_waypoints=40)
+    with TestClient(create_app(settings)) as test_client:
+        yield test_client
+
+
+def references(html: str) -> list[str]:
+    return re.findall(r"""(?:src|href)\s*=\s*["']([^"']+)["']""", html) + re.findall(
+        r"""(?:url|spec-url)\s*[:=]\s*["']([^"']+)["']""", html)
+
+
+@pytest.mark.parametrize("page", ["/docs", "/redoc"])
+def test_the_documentation_pages_load_every_asset_from_the_service(client: Any,
+                                                                   page: str) -> None:
+    response = client.get(page)
+    assert response.status_code == 200
+    html = response.text
+    assert "http://" not in html and "https://" not in html, html
+    assets = references(html)
+    assert any(a.endswith(".js") for a in assets) and "/openapi.json" in assets
+    for asset in assets:
+        assert asset.startswith("/"), asset
+        fetched = client.get(urljoin(page, asset))
+        assert fetched.status_code == 200, asset
+        assert len(fetched.content) > 100, asset
+    if page == "/docs":
+        assert any(a.endswith(".css") for a in assets)
+
+
+def test_the_vendored_assets_keep_their_licences(client: Any) -> None:
+    for path in ("/docs-assets/swagger-ui/LICENSE", "/docs-assets/redoc/LICENSE",
+                 "/docs-assets/VERSIONS"):
+        assert client.get(path).status_code == 200, path
+
+
+def _properties(schema: dict[str, Any]) -> Iterator[tuple[str, dict[str, Any]]]:
+    yield from schema.get("properties", {}).items()
+
+
+def test_every_field_of_every_model_is_described(client: Any) -> None:
+    components = client.get("/openapi.json").json()["components"]["schemas"]
+    missing = [f"{model}.{name}" for model, schema in components.items()
+               for name, prop in _properties(schema) if not prop.get("description")]
+    assert missing == [], "describe these (api/openapi.py SCENARIO_DOCS or the model's Field)"
+
+
+def test_the_schema_states_the_caps_and_the_algorithms(client: Any) -> None:
+    components = client.get("/openapi.json").json()["components"]["schemas"]
+    planner = components["PlannerSettings"]["properties"]
+    assert planner["waypoints"]["maximum"] == 40
+    assert "separate-jade" in planner["algorithm"]["enum"]
+    assert planner["seed"]["maximum"] == 2**64 - 1
+    assert components["Scenario"]["properties"]["missiles"]["maxItems"] == 500
+    assert components["Missile"]["properties"]["radius"]["maximum"] == 10_000
+
+
+def test_the_result_model_carries_verification_and_flyability(client: Any) -> None:
+    components = client.get("/openapi.json").json()["components"]["schemas"]
+    result = components["ResultDocument"]["properties"]
+    assert {"verification", "flyable", "unflyable_reasons", "metrics", "input"} <= set(result)
+    assert "collision_free" in components["Verification"]["properties"]
+
+
+def test_errors_are_documented_as_problem_documents_and_the_key_as_a_scheme(
+        client: Any) -> None:
+    schema = client.get("/openapi.json").json()
+    assert {"APIKeyHeader", "HTTPBearer"} <= set(schema["components"]["securitySchemes"])
+    for path, operations in schema["paths"].items():
+        for method, operation in operations.items():
+            for code, response in operation["responses"].items():
+                if int(code) >= 400:
+                    assert list(response["content"]) == ["application/problem+json"], (
+                        path, method, code)
+    assert "HTTPValidationError" not in schema["components"]["schemas"]
+
+
+def test_the_examples_come_from_the_committed_scenarios(client: Any) -> None:
+    schema = client.get("/openapi.json").json()
+    body = schema["paths"]["/plan"]["post"]["requestBody"]["content"]["application/json"]
+    assert body["schema"] == {"$ref": "#/components/schemas/Scenario"}
+    assert {"paper-7", "paper-30", "flank-30"} <= set(body["examples"])
+    assert body["examples"]["paper-7"]["value"]["name"] == "paper-7"
