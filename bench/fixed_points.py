@@ -244,17 +244,43 @@ def outcomes(scenario: Scenario, seeds: int, *, algorithm: str, auto: bool
     return ok, fly, float(np.median(times))
 
 
+def one_zone_at_a_time(scenario: Scenario, problem: Problem) -> FreeSpace:
+    """The blocked columns as detection saw them before SPEC §2.13 took the union: a column
+    blocked only where one zone alone (with the terrain) leaves it no usable altitude."""
+    from gcs_planner.fixed_points.columns import KillZones, Raster, zone_spans
+
+    union = FreeSpace.of(scenario, problem)
+    ny, nx = union.blocked.shape
+    raster = Raster(union.x0, union.y0, union.dx, union.dy, nx, ny)
+    spans = zone_spans(raster, KillZones.of(scenario, problem))
+    xy = raster.nodes_xy(spans.cell)
+    floor = problem.terrain.height(xy[:, 0], xy[:, 1]) + scenario.limits.clearance.terrain
+    alone = (spans.lo < floor) & (spans.hi > problem.bounds[2, 1])
+    blocked = np.zeros(raster.size, dtype=bool)
+    blocked[spans.cell[alone]] = True
+    return FreeSpace(union.x0, union.y0, union.dx, union.dy, blocked.reshape(ny, nx))
+
+
 def walls(seeds: int) -> bool:
+    from gcs_planner.fixed_points import is_crowded
+
     failed = False
-    print(f"walls of many zones, seeds 0..{seeds - 1}: success / flyable with automatic IFs, "
-          "without; median plan time")
+    print(f"walls of many zones, seeds 0..{seeds - 1}: detection (blocked columns and crowded "
+          "ends by the union of zones / one zone at a time); success / flyable with automatic "
+          "IFs, without; median plan time")
     for name in WALLS:
         scenario = load_scenario(ROOT / "scenarios" / f"{name}.json")
         problem = Problem.from_scenario(scenario)
         route = plan_route(scenario, problem)
         where = np.round(route.fixed_points[:, :2], 2).tolist()
-        print(f"  {name:15s} {len(scenario.missiles)} zones, IFs at {where}, "
-              f"reasons {list(route.obstructions)}")
+        a, b = problem.start, problem.goal
+        seen = []
+        for space in (FreeSpace.of(scenario, problem), one_zone_at_a_time(scenario, problem)):
+            ends = [end for end, crowded in (("start", is_crowded(space, a, b)),
+                                             ("goal", is_crowded(space, b, a))) if crowded]
+            seen.append(f"{int(space.blocked.sum())} columns, crowded {'+'.join(ends) or '-'}")
+        print(f"  {name:15s} {len(scenario.missiles)} zones: {seen[0]} / {seen[1]}; IFs at "
+              f"{where}, reasons {list(route.obstructions)}")
         failed |= not route.fixed_points.size or bool(route.obstructions)
         for algorithm in PLANNERS:
             ok, fly, median = outcomes(scenario, seeds, algorithm=algorithm, auto=True)
