@@ -105,9 +105,21 @@ class HistoryEntry(BaseModel):
 
 
 class Verification(BaseModel):
-    """The dense check of the returned path (SPEC §3), independent of N_d: exact
-    segment-to-zone distances, the least height above the terrain along every segment with its
-    error bound, and whether every point lies inside bounds."""
+    """The dense check of the returned path (SPEC §3), independent of N_d
+    (gcs_planner.verification): exact segment-to-zone distances, the height above the terrain
+    along every segment against the clearance required there, bounded safely between samples,
+    and whether every point lies inside bounds. Lengths in scenario units.
+
+    Beside the fields below it reports where: ``kill_zone_margin`` (kill_zone_clearance minus
+    limits.clearance.zones), ``nearest_missile_shape``, ``kill_zone_segment`` (segment k runs
+    from path point k to k + 1) and ``kill_zone_point``; ``zones_violated`` (every missile
+    nearer than the zones clearance, nearest first); ``terrain_clearance_segment`` and
+    ``_point``; ``terrain_margin`` (least height above the terrain minus the clearance required
+    there, min(terrain, s d(p)), over the whole path: >= 0 when kept), its ``_segment``,
+    ``_point`` and ``_required``; ``outside_point`` (the first point outside bounds);
+    ``required_zone_clearance``, ``required_terrain_clearance``; and ``metres``, the figures
+    in metres when the scenario gives geo (heights by vertical_unit_m, distances to cylinders
+    by unit_m, to balls by the smaller unit), else null."""
 
     model_config = ConfigDict(frozen=True, extra="allow", ser_json_inf_nan="null")
 
@@ -120,14 +132,15 @@ class Verification(BaseModel):
     nearest_missile: int | None = Field(
         None, description="Index into missiles of the zone at that distance (null: none).")
     terrain_clearance: Number = Field(
-        None, description="Least height above the terrain along every segment, scenario units "
-        "(the start, goal and ground vias are exempt).")
+        None, description="Least height above the terrain where the full terrain clearance "
+        "applies (beyond the ramps at the start, goal and fixed points), a safe lower bound, "
+        "scenario units.")
     terrain_step: Number = Field(
         None, description="Horizontal sampling step of the terrain check, scenario units "
         "(null: flat ground, no sampling needed).")
     terrain_error_bound: Number = Field(
         None, description="How far the terrain may rise above the sampled clearance between "
-        "samples, scenario units.")
+        "samples: the most the safe terrain figures lie below the true ones, scenario units.")
     terrain_samples: int | None = Field(None, description="Terrain samples checked (count).")
     inside_bounds: bool | None = Field(
         None, description="Every path point lies inside bounds (x, y and z).")

@@ -19,6 +19,7 @@ from gcs_planner.encoding import make_encoding
 from gcs_planner.errors import ScenarioError
 from gcs_planner.evaluation import Preferences, Problem, meets, metrics_dict
 from gcs_planner.fixed_points import Route, plan_route
+from gcs_planner.flyability import result_fields
 from gcs_planner.planners.base import (
     AnyOf,
     Generational,
@@ -37,7 +38,6 @@ from gcs_planner.planners.legs import JoinedLegs
 from gcs_planner.planners.separate_jade import SeparateJADE
 from gcs_planner.result import PlanResult
 from gcs_planner.scenario import Scenario
-from gcs_planner.verification import verify_path
 
 #: Builds an optimizer of one leg for (problem, scenario, rng).
 OptimizerFactory = Callable[[Problem, Scenario, np.random.Generator], PathOptimizer]
@@ -141,9 +141,9 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
     solver = algorithm.solver(problem, route, scenario, generator)
     outcome = run(solver, algorithm.termination(scenario, should_stop), progress=progress,
                   total_generations=settings.generations, started=t0)
-    whole = solver.problem_for(outcome.best_path, outcome.fixed)
-    verification = verify_path(whole, outcome.best_path)
+    whole = solver.problem_for(outcome.fixed)
     constraints, _, success = meets(outcome.best_metrics, prefs)
+    metrics = metrics_dict(outcome.best_metrics)
     total_s = time.perf_counter() - t0
     return PlanResult(
         scenario=scenario,
@@ -162,12 +162,13 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
         feasible=bool(constraints),
         path=outcome.best_path.tolist(),
         fixed_points=outcome.best_path[list(outcome.fixed)].tolist(),
-        metrics=metrics_dict(outcome.best_metrics),
+        metrics=metrics,
         convergence=outcome.convergence,
         history=outcome.history,
         elapsed_s=total_s,
         stopped_early=outcome.stopped_early,
-        verification=verification.to_dict(),
+        **result_fields(scenario, whole, outcome.best_path, success=bool(success),
+                        metrics=metrics),
         extra=_run_report(algorithm, outcome, route_s, total_s),
     )
 
