@@ -4,18 +4,17 @@ or below the terrain; and never a reason where a flyable path exists."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import SCENARIOS
 
 from gcs_planner.evaluation import Problem
 from gcs_planner.fixed_points import obstructions, plan_route
 from gcs_planner.geometry import segment_zone_distance
 from gcs_planner.scenario import Scenario, load_scenario
 
-SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 SOLVABLE = ["paper-7", "paper-15", "paper-30", "paper-60", "paper-120", "flank-30", "flank-60",
             "flank-120", "crowded-start", "crowded-goal", "vias", "example", "wall-cup-start",
             "wall-ring-goal", "wall-both-ends"]

@@ -98,6 +98,18 @@ def test_a_crowded_start_is_planned_through_an_automatic_if() -> None:
     assert result.metrics["turn_violations"] == 0
 
 
+def test_a_start_walled_in_by_stacked_balls_is_planned_through_an_automatic_if() -> None:
+    # no ball spans a column of the wall: only their union blocks it (SPEC §2.13)
+    scenario = load_scenario(SCENARIOS / "wall-cup-start.json")
+    result = plan(scenario.with_planner(algorithm="separate-jade", seed=0))
+    assert result.success and result.verification["collision_free"]
+    (fixed,) = result.fixed_points
+    assert fixed in result.path
+    data = scenario.model_dump(mode="json")
+    data["planner"].update(algorithm="separate-jade", seed=0, auto_fixed_points=False)
+    assert not plan(Scenario.from_dict(data)).success
+
+
 def test_without_automatic_ifs_a_crowded_start_cannot_avoid_the_wall() -> None:
     scenario = load_scenario(SCENARIOS / "crowded-start.json")
     data = scenario.model_dump(mode="json")
