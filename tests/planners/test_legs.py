@@ -102,7 +102,7 @@ def test_a_start_walled_in_by_stacked_balls_is_planned_through_an_automatic_if()
     # no ball spans a column of the wall: only their union blocks it (SPEC §2.13)
     scenario = load_scenario(SCENARIOS / "wall-cup-start.json")
     result = plan(scenario.with_planner(algorithm="separate-jade", seed=0))
-    assert result.success and result.verification["collision_free"]
+    assert result.success and result.metrics["kill"] == 0
     (fixed,) = result.fixed_points
     assert fixed in result.path
     data = scenario.model_dump(mode="json")
