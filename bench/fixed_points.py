@@ -1,15 +1,23 @@
-"""Intermediate fixed points: success with and without automatic IFs.
+"""Intermediate fixed points and the free-space analysis: success with and without automatic
+IFs, walls that are unions of many zones, and the reasons given where no path can be flown.
 
     python bench/fixed_points.py                    # the acceptance figures, 25 seeds each
     python bench/fixed_points.py --seeds 5          # quicker
+    python bench/fixed_points.py --only walls       # one part: crowded, paper, walls, reasons
     python bench/fixed_points.py --write-scenarios scenarios   # rebuild the example scenarios
     python bench/fixed_points.py --figure docs/fixed-points.png
 
-It plans scenarios/crowded-start.json and scenarios/crowded-goal.json with seeds 0..N-1, once
-with automatic IFs (the default) and once with ``auto_fixed_points: false``, and counts the runs
-that meet every constraint and preference (SPEC §2.12; the turn at the IF counts like any
-other). Then the five paper scenarios: whether an IF is inserted, and the success rates with and
-without automatic IFs (identical when none is inserted: the same single-leg plan runs).
+- crowded: scenarios/crowded-start.json and crowded-goal.json with seeds 0..N-1, once with
+  automatic IFs (the default) and once with ``auto_fixed_points: false``: the runs that meet
+  every constraint and preference (SPEC §2.12; the turn at the IF counts like any other).
+- paper: the five paper scenarios: whether an IF is inserted, and the success rates with and
+  without automatic IFs (identical when none is inserted: the same single-leg plan runs).
+- walls: the scenarios whose walls are unions of many zones (wall-*.json): the IFs placed, and
+  for separate-jade and separate-jade-plus the successful and the flyable runs (success and the
+  dense check), with and without automatic IFs, and the median plan time.
+- reasons: obstructions() on every committed scenario (none may be given where a path can be
+  flown) and on the unflyable ones (enclosed-goal, start-in-zone): its median time, and the
+  plan's time and first unflyable reason with each planner.
 """
 
 from __future__ import annotations
@@ -28,13 +36,21 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from gcs_planner.evaluation import Problem  # noqa: E402
-from gcs_planner.fixed_points import FreeSpace, plan_route, shortest_free_path  # noqa: E402
+from gcs_planner.fixed_points import (  # noqa: E402
+    FreeSpace,
+    obstructions,
+    plan_route,
+    shortest_free_path,
+)
 from gcs_planner.paper_scenarios import format_document  # noqa: E402
 from gcs_planner.planners import plan  # noqa: E402
 from gcs_planner.scenario import Scenario, load_scenario  # noqa: E402
 
 PAPER = ["paper-7", "paper-15", "paper-30", "paper-60", "paper-120"]
 CROWDED = ["crowded-start", "crowded-goal"]
+WALLS = ["wall-cup-start", "wall-ring-goal", "wall-both-ends"]
+UNFLYABLE = ["enclosed-goal", "start-in-zone"]
+PLANNERS = ["separate-jade", "separate-jade-plus"]
 
 
 def cup(centre: list[float], toward: list[float], *, radius: float = 1.2, span_deg: float = 90.0,
@@ -175,7 +191,7 @@ def successes(scenario: Scenario, seeds: int, *, auto: bool) -> tuple[int, int, 
     return ok, inserted, (time.perf_counter() - t0) / seeds
 
 
-def bench(seeds: int) -> int:
+def crowded(seeds: int) -> bool:
     failed = False
     print(f"crowded scenarios, seeds 0..{seeds - 1}: successes with automatic IF / without")
     for name in CROWDED:
@@ -187,6 +203,11 @@ def bench(seeds: int) -> int:
         print(f"  {name:14s} with IF {with_if:3d}/{seeds}   without {without:3d}/{seeds}   "
               f"IFs {inserted} at {where}   {per_run:.2f} s/run")
         failed |= with_if < math.ceil(0.96 * seeds) or without > 0
+    return failed
+
+
+def paper(seeds: int) -> bool:
+    failed = False
     print(f"paper scenarios, seeds 0..{seeds - 1}: IF inserted? successes with / without")
     for name in PAPER:
         scenario = load_scenario(ROOT / "scenarios" / f"{name}.json")
@@ -195,6 +216,137 @@ def bench(seeds: int) -> int:
         print(f"  {name:14s} IF inserted: {'yes' if inserted else 'no ':3s}  "
               f"with {with_if:3d}/{seeds}   without {without:3d}/{seeds}   {per_run:.2f} s/run")
         failed |= bool(inserted) or with_if < without
+    return failed
+
+
+def flyable(result: Any) -> bool:
+    """The result's ``flyable`` (SPEC §3), or success and the dense check where a result does
+    not carry it."""
+    if getattr(result, "flyable", None) is not None:
+        return bool(result.flyable)
+    return bool(result.success and result.verification["collision_free"])
+
+
+def outcomes(scenario: Scenario, seeds: int, *, algorithm: str, auto: bool
+             ) -> tuple[int, int, float]:
+    """(successes, flyable runs, median seconds per plan) over seeds 0..seeds-1."""
+    data = scenario.model_dump(mode="json")
+    data["planner"].update(auto_fixed_points=auto, algorithm=algorithm)
+    base = Scenario.from_dict(data)
+    ok = fly = 0
+    times = []
+    for seed in range(seeds):
+        t0 = time.perf_counter()
+        result = plan(base.with_planner(seed=seed))
+        times.append(time.perf_counter() - t0)
+        ok += result.success
+        fly += flyable(result)
+    return ok, fly, float(np.median(times))
+
+
+def one_zone_at_a_time(scenario: Scenario, problem: Problem) -> FreeSpace:
+    """The blocked columns as detection saw them before SPEC §2.13 took the union: a column
+    blocked only where one zone alone (with the terrain) leaves it no usable altitude."""
+    from gcs_planner.fixed_points.columns import KillZones, Raster, zone_spans
+
+    union = FreeSpace.of(scenario, problem)
+    ny, nx = union.blocked.shape
+    raster = Raster(union.x0, union.y0, union.dx, union.dy, nx, ny)
+    spans = zone_spans(raster, KillZones.of(scenario, problem))
+    xy = raster.nodes_xy(spans.cell)
+    floor = problem.terrain.height(xy[:, 0], xy[:, 1]) + scenario.limits.clearance.terrain
+    alone = (spans.lo < floor) & (spans.hi > problem.bounds[2, 1])
+    blocked = np.zeros(raster.size, dtype=bool)
+    blocked[spans.cell[alone]] = True
+    return FreeSpace(union.x0, union.y0, union.dx, union.dy, blocked.reshape(ny, nx))
+
+
+def walls(seeds: int) -> bool:
+    from gcs_planner.fixed_points import is_crowded
+
+    failed = False
+    print(f"walls of many zones, seeds 0..{seeds - 1}: detection (blocked columns and crowded "
+          "ends by the union of zones / one zone at a time); success / flyable with automatic "
+          "IFs, without; median plan time")
+    for name in WALLS:
+        scenario = load_scenario(ROOT / "scenarios" / f"{name}.json")
+        problem = Problem.from_scenario(scenario)
+        route = plan_route(scenario, problem)
+        where = np.round(route.fixed_points[:, :2], 2).tolist()
+        a, b = problem.start, problem.goal
+        seen = []
+        for space in (FreeSpace.of(scenario, problem), one_zone_at_a_time(scenario, problem)):
+            ends = [end for end, crowded in (("start", is_crowded(space, a, b)),
+                                             ("goal", is_crowded(space, b, a))) if crowded]
+            seen.append(f"{int(space.blocked.sum())} columns, crowded {'+'.join(ends) or '-'}")
+        print(f"  {name:15s} {len(scenario.missiles)} zones: {seen[0]} / {seen[1]}; IFs at "
+              f"{where}, reasons {list(route.obstructions)}")
+        failed |= not route.fixed_points.size or bool(route.obstructions)
+        for algorithm in PLANNERS:
+            ok, fly, median = outcomes(scenario, seeds, algorithm=algorithm, auto=True)
+            ok_off, fly_off, _ = outcomes(scenario, seeds, algorithm=algorithm, auto=False)
+            print(f"    {algorithm:19s} with IF {ok:3d} / {fly:3d} of {seeds}   "
+                  f"without {ok_off:3d} / {fly_off:3d}   {median:.2f} s/plan")
+            if algorithm == "separate-jade-plus":
+                failed |= fly < math.ceil(0.96 * seeds)
+    return failed
+
+
+def median_time(call: Any, repeats: int = 21) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def reasons(seeds: int) -> bool:
+    failed = False
+    names = sorted(p.stem for p in (ROOT / "scenarios").glob("*.json"))
+    print("obstructions() on every committed scenario: reasons, median time (ratio to "
+          "Problem.from_scenario of the same scenario)")
+    for name in names:
+        scenario = load_scenario(ROOT / "scenarios" / f"{name}.json")
+        problem = Problem.from_scenario(scenario)
+        found = obstructions(scenario, problem)
+        spent = median_time(lambda s=scenario, p=problem: obstructions(s, p))
+        baseline = median_time(lambda s=scenario: Problem.from_scenario(s))
+        shown = "; ".join(found) if found else "-"
+        if len(shown) > 110:
+            shown = shown[:107] + "..."
+        print(f"  {name:15s} {spent * 1e3:7.1f} ms ({spent / baseline:5.1f} x)  {shown}")
+        failed |= bool(found) != (name in UNFLYABLE) or spent > 0.5
+    print(f"unflyable scenarios, seeds 0..{seeds - 1}: median plan time and the result's first "
+          "unflyable reason")
+    for name in UNFLYABLE:
+        scenario = load_scenario(ROOT / "scenarios" / f"{name}.json")
+        for algorithm in PLANNERS:
+            times, first = [], None
+            for seed in range(seeds):
+                t0 = time.perf_counter()
+                result = plan(scenario.with_planner(seed=seed, algorithm=algorithm))
+                times.append(time.perf_counter() - t0)
+                listed = getattr(result, "unflyable_reasons", None) or []
+                first = listed[0] if listed else None
+            median = float(np.median(times))
+            shown = first if first is None or len(first) <= 70 else first[:67] + "..."
+            print(f"  {name:15s} {algorithm:19s} {median:.2f} s/plan   {shown}")
+            failed |= algorithm == "separate-jade-plus" and median > 0.5
+    return failed
+
+
+PARTS = {"crowded": crowded, "paper": paper, "walls": walls, "reasons": reasons}
+
+
+def bench(seeds: int, only: list[str] | None = None) -> int:
+    import os
+
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    failed = False
+    for name, part in PARTS.items():
+        if only is None or name in only:
+            failed |= part(seeds)
     return 1 if failed else 0
 
 
@@ -260,6 +412,7 @@ def figure(path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=int, default=25)
+    parser.add_argument("--only", action="append", choices=sorted(PARTS))
     parser.add_argument("--write-scenarios", type=Path, metavar="DIR")
     parser.add_argument("--figure", type=Path, metavar="PNG")
     args = parser.parse_args(argv)
@@ -269,7 +422,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.figure:
         figure(args.figure)
         return 0
-    return bench(args.seeds)
+    return bench(args.seeds, args.only)
 
 
 if __name__ == "__main__":

@@ -391,3 +391,26 @@ def test_a_cup_of_stacked_balls_round_the_start_crowds_it_and_gets_an_if() -> No
     gap = np.hypot(*(np.array(cup) - fixed[:2]).T) - (0.3 + 0.05)
     assert gap.min() > 0.1  # the IF keeps half its path's clearance from every zone
     assert restriction_met(space, p.start, fixed) and restriction_met(space, fixed, p.goal)
+
+
+@pytest.mark.parametrize("terrain", [
+    {"kind": "shekel"},
+    {"kind": "shekel", "scale": 0.3, "peaks": [[5.0, 5.0, 0.05], [2.0, 7.0, 0.5]]},
+    {"kind": "grid", "origin": [0, 0], "spacing": [2.5, 2.5],
+     "heights": [[0.1, 0.9, 0.2, 0.0, 0.4]] * 2 + [[1.4, 0.0, 1.2, 0.3, 0.1]] * 3},
+    {"kind": "flat", "height": 0.3},
+])
+def test_the_terrain_bounds_hold_over_every_nodes_disc(terrain: dict[str, Any]) -> None:
+    from gcs_planner.fixed_points.columns import Raster, terrain_bounds
+
+    problem = Problem.from_scenario(flat([], terrain=terrain))
+    raster = Raster.over(problem.bounds, 0.4)
+    radius = raster.half_diagonal
+    lower, upper = terrain_bounds(problem.terrain, raster, radius)
+    rng = np.random.default_rng(0)
+    angle, r = rng.uniform(0, 2 * math.pi, 400), radius * np.sqrt(rng.uniform(0, 1, 400))
+    nodes = raster.nodes_xy(np.arange(raster.size))
+    x = np.clip(nodes[:, None, 0] + r * np.cos(angle), 0, 10)
+    y = np.clip(nodes[:, None, 1] + r * np.sin(angle), 0, 10)
+    h = problem.terrain.height(x, y)
+    assert (h.min(axis=1) >= lower - 1e-12).all() and (h.max(axis=1) <= upper + 1e-12).all()

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from weakref import WeakKeyDictionary
 
 import numpy as np
 from numpy.typing import NDArray
@@ -229,17 +230,29 @@ def terrain_bounds(terrain: Terrain, raster: Raster, radius: float
     if isinstance(terrain, Shekel):
         slope = shekel_slope_bound(terrain, raster, radius)
     elif isinstance(terrain, Grid):
-        table = terrain.height(*np.meshgrid(terrain.xs, terrain.ys))
-        slope_x = np.abs(np.diff(table, axis=1)).max(initial=0.0) / np.diff(terrain.xs).min(
-            initial=np.inf)
-        slope_y = np.abs(np.diff(table, axis=0)).max(initial=0.0) / np.diff(terrain.ys).min(
-            initial=np.inf)
-        slope = math.hypot(slope_x, slope_y)
+        slope = _grid_summary(terrain)[1]
     else:
         grid = height.reshape(raster.ny, raster.nx)
         slope = 2.0 * math.hypot(np.abs(np.diff(grid, axis=1)).max(initial=0.0) / raster.dx,
                                  np.abs(np.diff(grid, axis=0)).max(initial=0.0) / raster.dy)
     return height - slope * radius, height + slope * radius
+
+
+_GRID_SUMMARIES: WeakKeyDictionary[Grid, tuple[float, float]] = WeakKeyDictionary()
+
+
+def _grid_summary(terrain: Grid) -> tuple[float, float]:
+    """The highest node of a grid terrain and its steepest slope (bilinear: no steeper than the
+    steepest differences between neighbouring nodes along x and along y, combined), read once
+    per terrain."""
+    if terrain not in _GRID_SUMMARIES:
+        table = terrain.height(*np.meshgrid(terrain.xs, terrain.ys))
+        slope_x = np.abs(np.diff(table, axis=1)).max(initial=0.0) / np.diff(terrain.xs).min(
+            initial=np.inf)
+        slope_y = np.abs(np.diff(table, axis=0)).max(initial=0.0) / np.diff(terrain.ys).min(
+            initial=np.inf)
+        _GRID_SUMMARIES[terrain] = (float(table.max()), math.hypot(slope_x, slope_y))
+    return _GRID_SUMMARIES[terrain]
 
 
 def shekel_slope_bound(terrain: Shekel, raster: Raster, radius: float,
@@ -270,8 +283,7 @@ def terrain_may_reach(problem: Problem, level: float) -> bool:
     if isinstance(terrain, Flat):
         return terrain.level >= level
     if isinstance(terrain, Grid):
-        heights = terrain.height(*np.meshgrid(terrain.xs, terrain.ys))
-        return float(heights.max()) >= level  # bilinear: the maximum is at a node
+        return _grid_summary(terrain)[0] >= level  # bilinear: the maximum is at a node
     if isinstance(terrain, Shekel):
         coarse = Raster.over(b, max(b[0, 1] - b[0, 0], b[1, 1] - b[1, 0]) / 40)
         gx, gy = np.meshgrid(coarse.xs, coarse.ys)

@@ -141,7 +141,7 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
     solver = algorithm.solver(problem, route, scenario, generator)
     outcome = run(solver, algorithm.termination(scenario, should_stop), progress=progress,
                   total_generations=settings.generations, started=t0)
-    whole = solver.problem_for(outcome.fixed)
+    whole = solver.problem_for(outcome.best_path, outcome.fixed)
     constraints, _, success = meets(outcome.best_metrics, prefs)
     metrics = metrics_dict(outcome.best_metrics)
     total_s = time.perf_counter() - t0

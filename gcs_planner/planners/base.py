@@ -169,8 +169,8 @@ class Solver(Protocol):
         """Improve the kept path once the steps are over (offered to :attr:`selection`)."""
         ...
 
-    def problem_for(self, fixed: tuple[int, ...]) -> Problem:
-        """The problem a path with fixed points at ``fixed`` is evaluated on."""
+    def problem_for(self, path: FloatArray, fixed: tuple[int, ...]) -> Problem:
+        """The problem ``path``, with fixed points at ``fixed``, is evaluated on."""
         ...
 
 
@@ -206,7 +206,7 @@ class Generational:
     def polish(self) -> None:
         return None
 
-    def problem_for(self, fixed: tuple[int, ...]) -> Problem:
+    def problem_for(self, path: FloatArray, fixed: tuple[int, ...]) -> Problem:
         return self.problem
 
 
@@ -458,6 +458,6 @@ def run(solver: Solver, termination: Termination, *, progress: ProgressCallback 
     solver.polish()
     # report the global functions recomputed on the kept path itself (SPEC §3)
     path = selection.path
-    final = evaluate_paths(solver.problem_for(selection.fixed), path[None])[0]
+    final = evaluate_paths(solver.problem_for(path, selection.fixed), path[None])[0]
     return RunOutcome(path, final, selection.fixed, history, hits, solver.generation, restarts,
                       stopped_by, initial_s, t_steps - t_run - initial_s, clock() - t_run)

@@ -62,7 +62,7 @@ class Scripted:
     def polish(self) -> None:
         self.polished = True
 
-    def problem_for(self, fixed: tuple[int, ...]) -> Problem:
+    def problem_for(self, path: np.ndarray, fixed: tuple[int, ...]) -> Problem:
         return PROBLEM
 
 

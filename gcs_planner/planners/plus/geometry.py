@@ -3,6 +3,7 @@ and the smoothing pass of separate-jade-plus."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,14 +20,22 @@ IntArray = NDArray[np.int64]
 
 @dataclass(frozen=True)
 class Clearances:
-    """What a chord must keep: ``zone`` from every kill zone (exact distance), ``terrain`` above
-    the ground at samples every ``step`` (plus the terrain's bend between samples), ``slope``
-    the share of the slope limits a chord may use, ``turn_rad`` the turn a waypoint may make."""
+    """What a chord must keep: ``zone`` from every kill zone's surface (exact distance: the
+    scenario's zone clearance plus a margin), ``terrain`` above the terrain clearance the
+    scenario requires (SPEC §1) at samples every ``step``, plus the terrain's ``bend`` between
+    samples and the ``ramp`` by which the requirement can rise between them; ``slope`` the
+    share of the slope limits a chord may use, ``turn_rad`` the turn a waypoint may make."""
 
     zone: float
     terrain: float
     step: float
     bend: float  # how far the terrain may rise between samples (from its curvature)
+    ramp: float  # how far required(p) may rise between samples (s step / 2; 0 without)
+    #: near an end on the ground, where the path climbs out of the ramp of required(p), samples
+    #: every ``fine_step`` (whose bend is ``fine_bend``) within ``takeoff`` of the end
+    fine_step: float
+    fine_bend: float
+    takeoff: float
     slope_lo: float
     slope_hi: float
     turn_rad: float
@@ -34,12 +43,18 @@ class Clearances:
     @classmethod
     def of(cls, problem: Problem, *, zone: float, terrain: float, step: float = 0.05,
            slope_share: float = 0.95, turn_share: float = 0.97) -> Clearances:
+        """``zone`` and ``terrain`` are margins beyond the scenario's clearances."""
         res = terrain_resolution(problem.terrain)
-        if res.roughness == "curvature":
-            bend = res.bound * step * step / 8.0
-        else:  # grid: bound by the slope
-            bend = res.bound * step / 2.0
-        return cls(zone, terrain, step, bend, problem.slope_lo * slope_share,
+
+        def bend(step: float) -> float:
+            if res.roughness == "curvature":
+                return res.bound * step * step / 8.0
+            return res.bound * step / 2.0  # grid: bound by the slope
+
+        ramp = problem.ramp_slope * step / 2.0 if problem.terrain_clearance > 0 else 0.0
+        fine = step / 5.0
+        return cls(problem.zone_margin + zone, terrain, step, bend(step), ramp, fine,
+                   bend(fine), 0.3, problem.slope_lo * slope_share,
                    problem.slope_hi * slope_share, problem.max_turn_rad * turn_share)
 
 
@@ -77,6 +92,8 @@ def zones_clear(problem: Problem, a: FloatArray, b: FloatArray, margin: float) -
 
 def _terrain_clear(problem: Problem, a: FloatArray, b: FloatArray, h: FloatArray,
                    keep: Clearances) -> BoolArray:
+    if problem.terrain_clearance > 0:
+        return _clearance_kept(problem, a, b, h, keep)
     pieces = np.maximum(np.ceil(h / keep.step), 1).astype(np.int64)
     top = int(pieces.max())
     t = np.arange(1, top) / np.maximum(pieces[:, None], 1)  # (n, top - 1), t < 1 where used
@@ -86,15 +103,70 @@ def _terrain_clear(problem: Problem, a: FloatArray, b: FloatArray, h: FloatArray
     ends = np.stack([a, b], axis=1)
     end_clear = ends[..., 2] - problem.ground(ends)  # (n, 2)
     on_ground = end_clear <= 1e-9
-    # within `ramp` of an end on the ground the path is taking off or landing: there it only
-    # has to be above the terrain (the dense check has the last word)
-    ramp = 0.3
+    # within `takeoff` of an end on the ground the path is taking off or landing: there it
+    # only has to be above the terrain (the dense check has the last word)
     s = t * h[:, None]
-    near = (on_ground[:, :1] & (s < ramp)) | (on_ground[:, 1:] & ((h[:, None] - s) < ramp))
+    near = (on_ground[:, :1] & (s < keep.takeoff)) | (on_ground[:, 1:]
+                                                       & ((h[:, None] - s) < keep.takeoff))
     need = np.where(near, 0.0, keep.terrain + keep.bend)
     inner = np.all(~used | (clearance > need), axis=1)
     ends_ok = np.all(on_ground | (end_clear > keep.terrain), axis=1)
     out: BoolArray = inner & ends_ok
+    return out
+
+
+def _clearance_kept(problem: Problem, a: FloatArray, b: FloatArray, h: FloatArray,
+                    keep: Clearances) -> BoolArray:
+    """The terrain check of chords a -> b (n, 3) of horizontal lengths ``h`` against the
+    scenario's terrain clearance (SPEC §1): above required(p) plus the margin ``keep.terrain``,
+    and near an end on the ground, where the path climbs out of (or into) the ramp of
+    required(p), above required(p) alone, sampled finer (``keep.fine_step``). Only the samples
+    in use are evaluated, as one flat batch."""
+    n = len(h)
+    ends = np.stack([a, b], axis=1)
+    end_clear = ends[..., 2] - problem.ground(ends)  # (n, 2)
+    on_ground = end_clear <= 1e-9
+    # regular samples every keep.step, but not within `takeoff` of an end on the ground
+    pieces = np.maximum(np.ceil(h / keep.step), 1).astype(np.int64)
+    k = np.arange(1, int(pieces.max()))[None, :]
+    dist = k * (h / pieces)[:, None]  # (n, K) from a
+    use = (k < pieces[:, None]) & ~((on_ground[:, :1] & (dist < keep.takeoff))
+                                     | (on_ground[:, 1:] & ((h[:, None] - dist) < keep.takeoff)))
+    chord, piece = np.nonzero(use)
+    along = [dist[chord, piece]]
+    fine = [np.zeros(len(chord), dtype=bool)]
+    owners = [chord]
+    # fine samples within `takeoff` of each end on the ground
+    steps = np.arange(1, math.ceil(keep.takeoff / keep.fine_step) + 1) * keep.fine_step
+    for side in (0, 1):
+        grounded = np.flatnonzero(on_ground[:, side])
+        if grounded.size == 0:
+            continue
+        ok = steps[None, :] < h[grounded, None]
+        c, j = np.nonzero(ok)
+        owner = grounded[c]
+        x: FloatArray = steps[j].astype(np.float64)
+        along.append(x if side == 0 else h[owner] - x)
+        fine.append(np.ones(len(owner), dtype=bool))
+        owners.append(owner)
+    owner = np.concatenate(owners)
+    x = np.concatenate(along)
+    is_fine = np.concatenate(fine)
+    t = x / np.where(h[owner] > 0, h[owner], 1.0)
+    pts = a[owner] + t[:, None] * (b - a)[owner]
+    clearance = pts[:, 2] - problem.ground(pts)
+    required = problem.required_clearance(pts)
+    # between samples required(p) rises above their interpolation only where it bends down:
+    # where its ramp meets the full clearance (near one anchor alone it is convex)
+    big_t = problem.terrain_clearance
+    kink = (required > big_t - 2.0 * keep.ramp) & (required < big_t)
+    need = required + np.where(
+        is_fine, keep.fine_bend + np.where(kink, keep.ramp * keep.fine_step / keep.step, 0.0),
+        keep.bend + np.where(kink, keep.ramp, 0.0) + keep.terrain)
+    failed = np.bincount(owner[clearance <= need], minlength=n) > 0
+    end_need = problem.required_clearance(ends) + keep.terrain
+    ends_ok = np.all(on_ground | (end_clear > end_need), axis=1)
+    out: BoolArray = ~failed & ends_ok
     return out
 
 
@@ -111,6 +183,13 @@ def shortcut(problem: Problem, points: FloatArray, keep: Clearances, *,
     long chord rarely clears a crowded map). Every ``thin``-th point is a candidate (and the
     goal)."""
     keep_idx = np.unique(np.append(np.arange(0, len(points), thin), len(points) - 1))
+    if problem.terrain_clearance > 0:
+        # near an anchor the path climbs out of (or into) the ramp of required(p): a chord from
+        # it is clear only to a point near it, so every lattice point there is a candidate
+        anchors = problem.anchors
+        d = np.hypot(points[:, None, 0] - anchors[:, 0], points[:, None, 1] - anchors[:, 1])
+        close = np.flatnonzero(d.min(axis=1) <= 2.0 * keep.takeoff)
+        keep_idx = np.unique(np.concatenate([keep_idx, close]))
     pts = points[keep_idx]
     n = len(pts)
     along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts[:, :2], axis=0).T))])

@@ -2,11 +2,13 @@
 the leg's rotated frame, monotone along x' (the external restriction of SPEC §2.7, so that it can
 be encoded as the paper's waypoints are).
 
-The lattice has columns x' = c dx', rows y' = r dy and altitudes z = z_lo + (l + 1/2) dz. A node
-is free when it is on the map, clear of every kill zone by ``zone_margin`` (balls by their 3-D
-distance, cylinders by the horizontal one), at least ``terrain_margin`` above the terrain and
-below the ceiling. From column c the path moves to column c + 1, at most ``max_row_step`` rows
-across and one altitude step up or down (a slope within the limits). A move costs its length
+The lattice has columns x' = c dx' and rows y' = r dy; each node flies at one altitude: ``cruise``
+above the terrain, or higher where the scenario's terrain clearance (SPEC §1, required(p) =
+min(terrain, s d(p)), ramping up from the start, the goal and the fixed points) needs it, or over
+the top of a kill ball. A node is free when it is on the map, clear of every kill zone by the
+scenario's zone clearance plus ``zone_margin`` (balls by their 3-D distance, cylinders by the
+horizontal one) and below the ceiling. From column c the path moves to column c + 1, at most
+``max_row_step`` rows across. A move costs its length
 plus ``radar_weight`` times the radar risk it collects, in units of the risk the metric f3 would
 count along that length (``risk_density`` dividing points per unit of length). Dynamic
 programming over the columns finds the cheapest path from the start to the goal, for several
@@ -61,12 +63,13 @@ class Lattice:
 
 
 def build_lattice(problem: Problem, start: FloatArray, goal: FloatArray, *, zone_margin: float,
-                  cruise: float, step_along: float = STEP_ALONG,
+                  cruise: float, lift: float = 0.0, step_along: float = STEP_ALONG,
                   step_across: float = STEP_ACROSS, band: float | None = None) -> Lattice:
-    """The lattice of the leg ``start`` -> ``goal`` of ``problem``: each node flies ``cruise``
-    above the terrain, or ``zone_margin`` over the top of a kill ball there if that is higher; a
-    node is blocked off the map, inside a cylinder (inflated by ``zone_margin``) or where that
-    altitude is above the ceiling."""
+    """The lattice of the leg ``start`` -> ``goal`` of ``problem``: each node flies
+    max(``cruise``, required(p) + ``lift``) above the terrain (required(p) the problem's terrain
+    clearance there), or the zone clearance plus ``zone_margin`` over the top of a kill ball
+    there if that is higher; a node is blocked off the map, inside a cylinder (inflated alike)
+    or where that altitude is above the ceiling."""
     b = problem.bounds
     frame = RotatedFrame(start, goal, b, 3)  # its boxes are not used
     n_col = max(2, math.ceil(frame.length / step_along))
@@ -80,10 +83,16 @@ def build_lattice(problem: Problem, start: FloatArray, goal: FloatArray, *, zone
               & (xy[..., 1] >= b[1, 0]) & (xy[..., 1] <= b[1, 1]))
     ground = np.full(on_map.shape, np.inf)
     ground[on_map] = problem.terrain.height_clamped(xy[on_map][:, 0], xy[on_map][:, 1])
-    altitude = ground + cruise
+    height = np.full(on_map.shape, cruise)
+    if problem.terrain_clearance > 0:
+        flat = np.column_stack([xy.reshape(-1, 2), np.zeros(xy.shape[0] * xy.shape[1])])
+        required = problem.required_clearance(flat).reshape(on_map.shape)
+        height = np.maximum(height, required + lift)
+    altitude = ground + height
     blocked = ~on_map
     if problem.n_missiles:
-        _raise_over_zones(problem, frame, xp, yp, zone_margin, altitude, blocked)
+        _raise_over_zones(problem, frame, xp, yp, problem.zone_margin + zone_margin, altitude,
+                          blocked)
     blocked |= altitude > b[2, 1]
     return Lattice(problem, frame, xp, yp, half, np.where(blocked, np.inf, altitude))
 

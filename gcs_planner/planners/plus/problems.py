@@ -44,18 +44,38 @@ class Raised:
 
 
 class Wholes:
-    """The whole path's problem for each set of fixed-point indices (exempt from the terrain
-    check, SPEC §2.1), built once per plan (building a Problem rebuilds its threat tables)."""
+    """The whole path's problem for a path through fixed points at ``fixed``: those are exempt
+    from the terrain check (they lie on the ground, SPEC §2.1) and, with the start and the goal,
+    anchor the terrain clearance's ramp (SPEC §1; an IF that the turn repair cut anchors
+    nothing). Built once per set of fixed points (building a Problem rebuilds its tables)."""
 
-    def __init__(self, problem: Problem) -> None:
+    def __init__(self, problem: Problem, *, check_zone: float, check_terrain: float) -> None:
         self.problem = problem
-        self._made: dict[tuple[int, ...], Problem] = {}
+        self.check_zone, self.check_terrain = check_zone, check_terrain
+        self._made: dict[tuple[tuple[int, ...], bytes], tuple[Problem, Problem]] = {}
 
-    def __call__(self, fixed: tuple[int, ...]) -> Problem:
-        found = self._made.get(fixed)
+    def __call__(self, path: FloatArray, fixed: tuple[int, ...]) -> Problem:
+        return self._both(path, fixed)[0]
+
+    def checked(self, path: FloatArray, fixed: tuple[int, ...]) -> Problem:
+        """The problem of the dense check: the scenario's clearances plus the safety margins
+        ``check_zone`` and ``check_terrain`` (where the scenario sets a clearance), so that what
+        passes here keeps them for sure."""
+        return self._both(path, fixed)[1]
+
+    def _both(self, path: FloatArray, fixed: tuple[int, ...]) -> tuple[Problem, Problem]:
+        points = path[list(fixed)]
+        key = (fixed, points.tobytes())
+        found = self._made.get(key)
         if found is None:
-            found = self.problem if not fixed else replace(self.problem, terrain_exempt=fixed)
-            self._made[fixed] = found
+            whole = self.problem.with_fixed_points(points, fixed)
+            # a clearance the scenario asks for gets the margin; the paper's model (no
+            # clearance) keeps its own check: outside the zones, above the terrain
+            zone, terrain = whole.zone_margin, whole.terrain_clearance
+            check = replace(whole, zone_margin=zone + self.check_zone if zone > 0 else 0.0,
+                            terrain_clearance=terrain + self.check_terrain if terrain > 0
+                            else 0.0)
+            found = self._made[key] = (whole, check)
         return found
 
 

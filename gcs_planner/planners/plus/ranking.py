@@ -3,14 +3,14 @@ counts as a success only when the dense check (:mod:`gcs_planner.verification`) 
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs_planner.evaluation import F1, F2, F3, F4, G1, Preferences, Problem, meets
+from gcs_planner.evaluation import F1, F2, F3, F4, G1, Preferences, meets
 from gcs_planner.planners.base import Population
+from gcs_planner.planners.plus.problems import Wholes
 from gcs_planner.verification import verify_paths
 
 FloatArray = NDArray[np.float64]
@@ -50,10 +50,9 @@ class Incumbent:
 class PlusSelection:
     """Keeps the best path by :func:`rank_key`: candidates of a population ranked as if
     collision-free, the best few that would win checked densely (a path that fails the check
-    competes with the rank it really has)."""
+    competes with the rank it really has; the check is :meth:`Wholes.checked`'s)."""
 
-    def __init__(self, wholes: Callable[[tuple[int, ...]], Problem], prefs: Preferences, *,
-                 checks: int = 3) -> None:
+    def __init__(self, wholes: Wholes, prefs: Preferences, *, checks: int = 3) -> None:
         self.wholes = wholes
         self.prefs = prefs
         self.checks = checks
@@ -77,14 +76,16 @@ class PlusSelection:
         return self.kept.fixed
 
     def offer(self, pop: Population) -> bool:
-        whole = self.wholes(pop.fixed)
+        if len(pop.paths) == 0:
+            return False
+        check = self.wholes.checked(pop.paths[0], pop.fixed)
         keys = [rank_key(m, self.prefs, True) for m in pop.metrics]
         order = sorted(range(len(keys)), key=keys.__getitem__)
         for j in order[:self.checks]:
             if self.best is not None and not keys[j] < self.best.key:
                 break
             key = keys[j]
-            if not bool(verify_paths(whole, pop.paths[j][None])[0]):
+            if not bool(verify_paths(check, pop.paths[j][None])[0]):
                 key = rank_key(pop.metrics[j], self.prefs, False)
             if self.best is None or key < self.best.key:
                 self.best = Incumbent(pop.paths[j].copy(), pop.metrics[j].copy(), key,

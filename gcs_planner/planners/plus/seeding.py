@@ -50,7 +50,7 @@ class LatticePaths:
     def _lattice(self, a: FloatArray, b: FloatArray, band: float | None) -> Lattice:
         s = self.settings
         return build_lattice(self.whole, a, b, zone_margin=self.margin, cruise=s.cruise,
-                             band=band)
+                             lift=s.lift, band=band)
 
     def __len__(self) -> int:
         return len(self.weights)

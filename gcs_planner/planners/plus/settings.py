@@ -26,7 +26,10 @@ class PlusSettings:
     #: lattice.cheapest_paths); the first is always made, the others while time remains
     seeds: tuple[tuple[float, float], ...] = ((0.02, 0.01), (0.03, 0.0), (0.02, 0.0),
                                               (0.02, 0.04))
+    #: a lattice node flies max(cruise, required(p) + lift) above the terrain (required(p) the
+    #: scenario's terrain clearance, SPEC §1)
     cruise: float = 0.1
+    lift: float = 0.1
     #: the lattice covers this band around each leg's line first (the whole map when the
     #: band's path comes within ``band_edge`` of its edge)
     lattice_band: float | None = 3.0
@@ -34,6 +37,10 @@ class PlusSettings:
     #: chords of the shortcut and the smoothing keep these from zones and terrain
     chord_zone_margin: float = 0.01
     chord_terrain_margin: float = 0.02
+    #: a path counts as collision-free when the dense check finds it keeps these beyond the
+    #: scenario's clearances (a safety margin against rounding)
+    check_zone_margin: float = 0.002
+    check_terrain_margin: float = 0.002
     #: the evolution sees kill zones and terrain inflated by these
     evolution_zone_margin: float = 0.03
     evolution_terrain_margin: float = 0.015

@@ -55,7 +55,8 @@ class SeparateJADEPlus:
         self.population_size = scenario.planner.population
         self.generations = scenario.planner.generations
         self.automatic = automatic
-        self.wholes = Wholes(problem)
+        self.wholes = Wholes(problem, check_zone=settings.check_zone_margin,
+                             check_terrain=settings.check_terrain_margin)
         self.selection = PlusSelection(self.wholes, Preferences.from_scenario(scenario))
         self.keep = Clearances.of(problem, zone=settings.chord_zone_margin,
                                   terrain=settings.chord_terrain_margin)
@@ -75,13 +76,14 @@ class SeparateJADEPlus:
     def step(self) -> Population:
         if self._unsmoothed is not None:
             pop, self._unsmoothed = self._unsmoothed, None
-            return self._scored(smooth(self.wholes(pop.fixed), pop.paths[0], self.keep,
+            path = pop.paths[0]
+            return self._scored(smooth(self.wholes(path, pop.fixed), path, self.keep,
                                        fixed=pop.fixed), pop.fixed)
         if self._next_seed < len(self.seeds):
             return self._candidate()
         if self._evolution is None:
             best = self.selection.kept
-            self._evolution = evolution(self.legs_of, self.wholes(best.fixed), best.path,
+            self._evolution = evolution(self.legs_of, self.wholes(best.path, best.fixed), best.path,
                                         best.fixed, self.population_size, self.generations,
                                         self.rng, self.settings, self._spread)
         pop = self._evolution.step()
@@ -106,11 +108,11 @@ class SeparateJADEPlus:
     def polish(self) -> None:
         """The final smoothing of the kept path, kept only if it ranks as well."""
         best = self.selection.kept
-        self.selection.offer(self._scored(smooth(self.wholes(best.fixed), best.path, self.keep,
-                                                 fixed=best.fixed), best.fixed))
+        self.selection.offer(self._scored(smooth(self.wholes(best.path, best.fixed), best.path,
+                                                 self.keep, fixed=best.fixed), best.fixed))
 
-    def problem_for(self, fixed: tuple[int, ...]) -> Problem:
-        return self.wholes(fixed)
+    def problem_for(self, path: FloatArray, fixed: tuple[int, ...]) -> Problem:
+        return self.wholes(path, fixed)
 
     def _candidate(self) -> Population:
         """Seed candidate ``_next_seed`` with its turns repaired (no path when it repeats an
@@ -122,8 +124,7 @@ class SeparateJADEPlus:
             return Population(np.zeros((0, 0, 3)), np.zeros((0, 8)))
         path, ends = candidate
         vias = tuple(e for e, auto in zip(ends, self.automatic[1:-1], strict=True) if not auto)
-        repaired, origin = repair_turns(self.wholes(tuple(ends)), path, self.keep,
-                                        protected=vias)
+        repaired, origin = repair_turns(self.problem, path, self.keep, protected=vias)
         fixed = tuple(int(k) for k in np.flatnonzero(np.isin(origin, ends)))
         pop = self._scored(repaired, fixed)
         self._unsmoothed = pop
@@ -131,7 +132,7 @@ class SeparateJADEPlus:
 
     def _scored(self, path: FloatArray, fixed: tuple[int, ...]) -> Population:
         paths = path[None]
-        return Population(paths, evaluate_paths(self.wholes(fixed), paths), fixed)
+        return Population(paths, evaluate_paths(self.wholes(path, fixed), paths), fixed)
 
 
 def termination(scenario: Scenario, should_stop: StopCallback | None = None,
