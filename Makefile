@@ -46,6 +46,7 @@ run: $(RUN_STAMP)
 
 # Plan the paper's 120-missile scenario and draw it.
 plan: $(RUN_STAMP)
+	mkdir -p out
 	$(VENV)/bin/gcs-planner plan scenarios/paper-120.json -o out/paper-120.result.json
 	$(VENV)/bin/gcs-planner plot out/paper-120.result.json -o out/paper-120.png
 
