@@ -31,7 +31,7 @@ import os
 import stat
 import threading
 from collections import OrderedDict
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
@@ -39,7 +39,7 @@ from typing import Any, Protocol
 
 import numpy as np
 import pymap3d
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from gcs_planner.errors import ScenarioError, TerrainAccessError, TerrainError
 
@@ -431,8 +431,12 @@ def _resample_fd(fd: int, name: str, band: int, geo: GeoLike, bounds: BoundsLike
         gx, gy = np.meshgrid(xs, ys)
         lat, lon = scenario_to_latlon(gx, gy, geo)
         cols, rows = raster_coordinates(src, lon, lat)
+        def node(k: int) -> str:
+            return (f"the node at ({gx.flat[k]:.6g}, {gy.flat[k]:.6g}) (lat {lat.flat[k]:.6f}, "
+                    f"lon {lon.flat[k]:.6f})")
+
         heights_m, bound_m = bilinear_at_pixel_centres(src, band, cols, rows, name=name,
-                                                       lat=lat, lon=lon, xs=gx, ys=gy)
+                                                       points=_Points("terrain", node))
         heights = (heights_m - geo.origin.alt_amsl_m) / geo.vertical_unit_m
         heights.setflags(write=False)
         return DemGrid(origin=(float(x0), float(y0)), spacing=(d, d), heights=heights,
@@ -463,11 +467,23 @@ def raster_coordinates(src: Any, lon: FloatArray, lat: FloatArray) -> tuple[Floa
     return cols, rows
 
 
+@dataclass(frozen=True)
+class _Points:
+    """How errors name the sampled points: ``field`` of the error, ``describe(k)`` one point,
+    ``what`` their plural, and a hint for each failure."""
+
+    field: str
+    describe: Callable[[int], str]
+    what: str = "nodes"
+    outside_hint: str = ("the DEM must cover the whole of bounds (check geo.origin and "
+                         "geo.unit_m)")
+    nodata_hint: str = "fill the holes or move bounds off them"
+
+
 def bilinear_at_pixel_centres(src: Any, band: int, cols: FloatArray, rows: FloatArray, *,
-                              name: str, lat: FloatArray, lon: FloatArray, xs: FloatArray,
-                              ys: FloatArray) -> tuple[FloatArray, float]:
+                              name: str, points: _Points) -> tuple[FloatArray, float]:
     """Elevations (metres) at fractional pixel-centre coordinates, and the resampling error
-    bound of the pixels read (:func:`second_difference_bound_m`); errors name the first node
+    bound of the pixels read (:func:`second_difference_bound_m`); errors name the first point
     outside the raster or on nodata."""
     from rasterio.windows import Window  # type: ignore[import-untyped]
 
@@ -477,10 +493,9 @@ def bilinear_at_pixel_centres(src: Any, band: int, cols: FloatArray, rows: Float
     if outside.any():
         k = _first(outside)
         raise DemError(
-            "terrain", f"the node at ({xs.flat[k]:.6g}, {ys.flat[k]:.6g}) (lat {lat.flat[k]:.6f}, "
-            f"lon {lon.flat[k]:.6f}) is outside {name!r}, and {int(outside.sum()) - 1} more "
-            f"nodes of {outside.size}: the DEM must cover the whole of bounds (check geo.origin "
-            "and geo.unit_m)")
+            points.field, f"{points.describe(k)} is outside {name!r}, and "
+            f"{int(outside.sum()) - 1} more {points.what} of {outside.size}: "
+            f"{points.outside_hint}")
     cc = np.clip(cols, 0.0, width - 1.0)
     rr = np.clip(rows, 0.0, height - 1.0)
     c_lo = np.clip(np.floor(cc).astype(np.int64), 0, max(width - 2, 0))
@@ -509,10 +524,9 @@ def bilinear_at_pixel_centres(src: Any, band: int, cols: FloatArray, rows: Float
     if bad.any():
         k = _first(bad)
         raise DemError(
-            "terrain", f"the node at ({xs.flat[k]:.6g}, {ys.flat[k]:.6g}) (lat {lat.flat[k]:.6f}, "
-            f"lon {lon.flat[k]:.6f}) falls on nodata in {name!r} near pixel (column "
-            f"{round(float(cols.flat[k]))}, row {round(float(rows.flat[k]))}), and "
-            f"{int(bad.sum()) - 1} more nodes: fill the holes or move bounds off them")
+            points.field, f"{points.describe(k)} falls on nodata in {name!r} near pixel "
+            f"(column {round(float(cols.flat[k]))}, row {round(float(rows.flat[k]))}), and "
+            f"{int(bad.sum()) - 1} more {points.what}: {points.nodata_hint}")
     return out, second_difference_bound_m(values, invalid)
 
 
@@ -532,6 +546,33 @@ def second_difference_bound_m(values: FloatArray, invalid: NDArray[np.bool_]) ->
 
 def _first(mask: NDArray[np.bool_]) -> int:
     return int(np.flatnonzero(mask.ravel())[0])
+
+
+def elevations_at(dem: DemFile, band: int, lat: ArrayLike, lon: ArrayLike,
+                  labels: list[str]) -> FloatArray:
+    """Metres AMSL at WGS-84 points, bilinear between pixel centres as the grid's nodes are;
+    ``labels[k]`` names point k (the error's field) when it is outside the raster or on
+    nodata."""
+    lats = np.atleast_1d(np.asarray(lat, dtype=np.float64))
+    lons = np.atleast_1d(np.asarray(lon, dtype=np.float64))
+    with open_dem(dem) as fd, _quiet_gdal(), _open_raster(fd, dem.name) as src:
+        _check_raster(src, dem.name, band)
+        cols, rows = raster_coordinates(src, lons, lats)
+        failing: list[int] = []
+
+        def point(k: int) -> str:
+            failing.append(k)
+            return f"(lat {lats[k]:.6f}, lon {lons[k]:.6f})"
+
+        try:
+            values, _bound = bilinear_at_pixel_centres(
+                src, band, cols, rows, name=dem.name,
+                points=_Points("terrain", point, what="points",
+                               outside_hint="the DEM must cover every point",
+                               nodata_hint="the DEM has no height there"))
+        except DemError as exc:
+            raise DemError(labels[failing[0]] if failing else exc.field, exc.message) from None
+        return values
 
 
 # --- validation and listing (the service's terrain directory) ------------------------------------
