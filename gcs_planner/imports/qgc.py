@@ -15,14 +15,15 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pymap3d
 
 from gcs_planner import dem
-from gcs_planner.errors import MissionError, ScenarioError
-from gcs_planner.geo import GeoPoint, from_e7, geodetic_to_scenario
+from gcs_planner.errors import ScenarioError
+from gcs_planner.geo import GeoPoint, geodetic_to_scenario
 from gcs_planner.imports.geodetic import (
     GeoFeature,
     ImportResult,
@@ -30,24 +31,32 @@ from gcs_planner.imports.geodetic import (
     check_lat_lon,
     number,
 )
-from gcs_planner.mission.formats import import_qgc_plan as read_plan_items
-from gcs_planner.mission.items import (
-    MAV_FRAME_GLOBAL,
-    MAV_FRAME_GLOBAL_INT,
-    MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-    MAV_FRAME_GLOBAL_TERRAIN_ALT,
-    MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
-)
 from gcs_planner.scenario import Scenario
 
 #: MAV_CMD_NAV_* items that fly to a position: WAYPOINT, LOITER_UNLIM, LOITER_TURNS,
 #: LOITER_TIME, LAND, TAKEOFF, LOITER_TO_ALT, SPLINE_WAYPOINT, VTOL_TAKEOFF, VTOL_LAND.
 POSITIONAL = frozenset({16, 17, 18, 19, 21, 22, 31, 82, 84, 85})
 TAKEOFF = frozenset({22, 84})
-AMSL_FRAMES = frozenset({MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_INT})
-RELATIVE_FRAMES = frozenset({MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
-TERRAIN_FRAMES = frozenset({MAV_FRAME_GLOBAL_TERRAIN_ALT, MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
+#: MAV_FRAME numbers (the file's own, read without MAVLink's tables): GLOBAL(_INT) is AMSL,
+#: GLOBAL_RELATIVE_ALT(_INT) above home, GLOBAL_TERRAIN_ALT(_INT) above the ground.
+AMSL_FRAMES = frozenset({0, 5})
+RELATIVE_FRAMES = frozenset({3, 6})
+TERRAIN_FRAMES = frozenset({10, 11})
+GLOBAL_FRAMES = AMSL_FRAMES | RELATIVE_FRAMES | TERRAIN_FRAMES
+#: QGC's firmwareType: MAV_AUTOPILOT_PX4 (ArduPilot's is 3; anything else is taken as it)
+PX4 = 12
+
+
+@dataclass(frozen=True)
+class _Item:
+    """A positional SimpleItem of the plan: where, at which altitude in which frame."""
+
+    index: int
+    command: int
+    frame: int
+    lat: float
+    lon: float
+    alt: float
 
 
 def scenario_from_qgc_plan(doc: Any, *, vias: bool = False,
@@ -91,55 +100,62 @@ def import_qgc_plan(doc: Any, *, vias: bool = False,
                             "not modelled yet (circles are: an exclusion circle is a cylinder "
                             "kill zone, an inclusion circle the bounds); draw it as circles or "
                             "remove it")
-    try:
-        mission = read_plan_items(json.dumps(doc))
-    except MissionError as exc:
-        raise ScenarioError("mission", str(exc).removeprefix("plan: ")) from None
+    mission_doc = doc.get("mission")
+    if not isinstance(mission_doc, dict):
+        raise ScenarioError("mission", "the plan has no mission")
+    autopilot = "px4" if mission_doc.get("firmwareType") == PX4 else "ardupilot"
+    home_doc = mission_doc.get("plannedHomePosition")
+    if not (isinstance(home_doc, list) and len(home_doc) == 3):
+        raise ScenarioError("mission.plannedHomePosition", "must be [lat, lon, alt]")
+    home_lat, home_lon = check_lat_lon(home_doc[0], home_doc[1], "mission.plannedHomePosition")
+    home_alt = number(home_doc[2], "mission.plannedHomePosition")
+    items = _positional_items(mission_doc.get("items"))
     notes: list[str] = []
-    home = mission.home
-    assert home is not None  # import_qgc_plan requires plannedHomePosition
-    items = [i for i in mission.items if i.command in POSITIONAL and i.is_global
-             and (i.x, i.y) != (0, 0)]
-    if mission.autopilot == "ardupilot":
-        items = items[1:]  # item 0 is the planned home itself
-    if (home.lat, home.lon) == (0.0, 0.0):
+    if (home_lat, home_lon) == (0.0, 0.0) or home_alt is None:
         if not items:
             raise ScenarioError("mission.plannedHomePosition", "no home and no positional item")
         first = items.pop(0)
-        home_lat, home_lon, home_alt = from_e7(first.x), from_e7(first.y), None
+        home_lat, home_lon, home_alt = first.lat, first.lon, None
         notes.append("start: the first item (the plan has no planned home)")
-    else:
-        home_lat, home_lon, home_alt = home.lat, home.lon, home.alt_amsl_m
     if not [i for i in items if i.command not in TAKEOFF]:
         raise ScenarioError("mission.items", "no item with a position after the start (take-offs "
                             "aside): the plan has no goal")
-    check_lat_lon(home_lat, home_lon, "mission.plannedHomePosition")
     last = [i for i in items if i.command not in TAKEOFF][-1]
     features = [
         GeoFeature("start", home_lat, home_lon, "mission.plannedHomePosition",
                    alt_amsl_m=home_alt),
-        GeoFeature("goal", from_e7(last.x), from_e7(last.y), f"mission.items.{last.seq}"),
+        GeoFeature("goal", last.lat, last.lon, f"mission.items.{last.index}"),
     ]
-    notes.append(f"goal: item {last.seq} (command {last.command}), on the ground beneath it")
+    notes.append(f"goal: item {last.index} (command {last.command}), on the ground beneath it")
     between = [i for i in items[:items.index(last)] if i.command not in TAKEOFF]
     if vias:
         for item in between:
-            features.append(GeoFeature("via", from_e7(item.x), from_e7(item.y),
-                                       f"mission.items.{item.seq}"))
+            features.append(GeoFeature("via", item.lat, item.lon,
+                                       f"mission.items.{item.index}"))
     elif between:
         notes.append(f"{len(between)} waypoint{'s' if len(between) != 1 else ''} between start "
                      "and goal not used (vias on request)")
 
     inclusion: list[tuple[float, float, float]] = []
-    for k, circle in enumerate(mission.fence):
+    circles = fence.get("circles") or []
+    if not isinstance(circles, list):
+        raise ScenarioError("geoFence.circles", "must be a list")
+    for k, entry in enumerate(circles):
         where = f"geoFence.circles.{k}"
-        check_lat_lon(circle.lat, circle.lon, where)
-        number(circle.radius_m, f"{where}.circle.radius", positive=True)
-        if circle.inclusion:
-            inclusion.append((circle.lat, circle.lon, circle.radius_m))
+        circle = entry.get("circle") if isinstance(entry, dict) else None
+        centre = circle.get("center") if isinstance(circle, dict) else None
+        if not (isinstance(circle, dict) and isinstance(centre, list) and len(centre) == 2):
+            raise ScenarioError(where, "must be {\"circle\": {\"center\": [lat, lon], "
+                                "\"radius\": m}, \"inclusion\": bool}")
+        lat, lon = check_lat_lon(centre[0], centre[1], f"{where}.circle.center")
+        radius = number(circle.get("radius"), f"{where}.circle.radius", positive=True,
+                        allow_none=False)
+        assert radius is not None
+        if entry.get("inclusion", False) is True:
+            inclusion.append((lat, lon, radius))
         else:
-            features.append(GeoFeature("missile", circle.lat, circle.lon, where,
-                                       radius_m=circle.radius_m, shape="cylinder"))
+            features.append(GeoFeature("missile", lat, lon, where, radius_m=radius,
+                                       shape="cylinder"))
     if len(inclusion) > 1:
         raise ScenarioError("geoFence.circles", f"{len(inclusion)} inclusion circles: the "
                             "intersection of several inclusion fences is not modelled yet")
@@ -148,7 +164,7 @@ def import_qgc_plan(doc: Any, *, vias: bool = False,
         notes.append(f"{len(rally)} rally point{'s' if len(rally) != 1 else ''} not used")
 
     sections = dict(settings or {})
-    sections.setdefault("mission", {"autopilot": mission.autopilot})
+    sections.setdefault("mission", {"autopilot": autopilot})
     first_pass = build_scenario(features, sections, name=name, unit_m=unit_m,
                                 margin_m=margin_m, clearance_m=clearance_m,
                                 bounds_m=_inscribed_square(inclusion[0], features[0],
@@ -165,13 +181,11 @@ def import_qgc_plan(doc: Any, *, vias: bool = False,
     for feature, item, ground_m in zip([f for f in features if f.role == "via"], between,
                                        ground, strict=True):
         if item.frame in AMSL_FRAMES:
-            alt = item.z
+            alt = item.alt
         elif item.frame in RELATIVE_FRAMES:
-            alt = origin.alt_amsl_m + item.z
-        elif item.frame in TERRAIN_FRAMES:
-            alt = ground_m + item.z
+            alt = origin.alt_amsl_m + item.alt
         else:
-            raise ScenarioError(feature.where, f"frame {item.frame} is not a global frame")
+            alt = ground_m + item.alt
         placed.append(GeoFeature("via", feature.lat, feature.lon, feature.where,
                                  alt_amsl_m=alt))
     features = [f for f in features if f.role != "via"] + placed
@@ -183,6 +197,34 @@ def import_qgc_plan(doc: Any, *, vias: bool = False,
     if inclusion:
         result.notes.append("bounds: the largest square inside the inclusion circle")
     return result
+
+
+def _positional_items(items: Any) -> list[_Item]:
+    """The plan's SimpleItems that fly to a position in a global frame, in order."""
+    if not isinstance(items, list):
+        raise ScenarioError("mission.items", "must be a list")
+    found = []
+    for k, entry in enumerate(items):
+        where = f"mission.items.{k}"
+        if not isinstance(entry, dict):
+            raise ScenarioError(where, "must be an object")
+        if entry.get("type") != "SimpleItem":
+            raise ScenarioError(where, f"a {entry.get('complexItemType') or entry.get('type')!r} "
+                                "item is not modelled yet: only SimpleItems are")
+        command, frame, params = entry.get("command"), entry.get("frame"), entry.get("params")
+        if not isinstance(command, int) or not isinstance(frame, int):
+            raise ScenarioError(where, "command and frame must be integers")
+        if not (isinstance(params, list) and len(params) == 7):
+            raise ScenarioError(f"{where}.params", "must have 7 values")
+        if command not in POSITIONAL or frame not in GLOBAL_FRAMES:
+            continue
+        if params[4] in (0, None) and params[5] in (0, None):
+            continue  # QGC writes 0, 0 for "here" (a take-off at home)
+        lat, lon = check_lat_lon(params[4], params[5], f"{where}.params")
+        alt = number(params[6], f"{where}.params", allow_none=False)
+        assert alt is not None
+        found.append(_Item(k, command, frame, lat, lon, alt))
+    return found
 
 
 def _inscribed_square(circle: tuple[float, float, float], start: GeoFeature,

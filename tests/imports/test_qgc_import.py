@@ -95,7 +95,7 @@ def test_polygon_fences_are_refused_as_not_modelled_yet() -> None:
     (lambda d: d["mission"].update(items=d["mission"]["items"][:1]), "mission.items",
      "the plan has no goal"),
     (lambda d: d["mission"]["items"].append({"type": "ComplexItem", "complexItemType": "survey"}),
-     "mission", "only SimpleItem is supported"),
+     "mission.items.5", "a 'survey' item is not modelled yet: only SimpleItems are"),
     (lambda d: d["geoFence"]["circles"][0]["circle"].update(radius=300),
      "mission.plannedHomePosition", "the start at -35.3632610, 149.1652300 lies outside"),
 ])
