@@ -144,6 +144,9 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
     whole = solver.problem_for(outcome.best_path, outcome.fixed)
     constraints, _, success = meets(outcome.best_metrics, prefs)
     metrics = metrics_dict(outcome.best_metrics)
+    # the dense check and flyable (SPEC §3); why no flyable path can exist leads the reasons
+    safety = result_fields(scenario, whole, outcome.best_path, success=bool(success),
+                           metrics=metrics, obstructions=route.obstructions)
     total_s = time.perf_counter() - t0
     return PlanResult(
         scenario=scenario,
@@ -167,8 +170,7 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
         history=outcome.history,
         elapsed_s=total_s,
         stopped_early=outcome.stopped_early,
-        **result_fields(scenario, whole, outcome.best_path, success=bool(success),
-                        metrics=metrics),
+        **safety,
         extra=_run_report(algorithm, outcome, route_s, total_s),
     )
 

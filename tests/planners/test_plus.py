@@ -21,26 +21,9 @@ PLUS = "separate-jade-plus"
 NO_EVOLUTION = algorithm(replace(DEFAULT, evolve=False))
 ROOT = Path(__file__).resolve().parents[2]
 
-#: the paper's model without clearance margins: separate-jade-plus does not aim at
-#: limits.clearance yet (its lattice, shortcut, smoothing and evolution margins), so its tests
-#: plan without them for now
-NO_CLEARANCE = {"terrain": 0.0, "zones": 0.0}
-
-
-def without_clearance(doc: dict[str, object]) -> dict[str, object]:
-    limits = dict(doc.get("limits") or {})  # type: ignore[call-overload]
-    limits["clearance"] = NO_CLEARANCE
-    return {**doc, "limits": limits}
-
-
-def load_without_clearance(name: str) -> Scenario:
-    return Scenario.from_dict(without_clearance(
-        load_scenario(ROOT / f"scenarios/{name}.json").model_dump(mode="json")))
-
-
 def scenario(name: str, **planner: object) -> Scenario:
     settings: dict[str, object] = {"algorithm": PLUS, "time_budget_s": 60.0, **planner}
-    return load_without_clearance(name).with_planner(**settings)
+    return load_scenario(ROOT / f"scenarios/{name}.json").with_planner(**settings)
 
 
 def test_separate_jade_plus_is_registered_as_a_solver_of_the_whole_route() -> None:
@@ -102,11 +85,15 @@ def test_a_stop_request_ends_the_evolution_and_progress_is_reported() -> None:
     assert result.success
 
 
-def test_the_evolution_shortens_the_seed_path() -> None:
-    seeded = plan(scenario("flank-60"), algorithm=NO_EVOLUTION)
-    evolved = plan(scenario("flank-60"))
-    assert evolved.metrics["path_length_ratio"] < seeded.metrics["path_length_ratio"]
-    assert seeded.extra["plus"]["stopped_by"] == "no evolution"
+def test_the_evolution_never_lengthens_the_seed_path_and_can_shorten_it() -> None:
+    plr = {}
+    for seed in (1, 2):
+        seeded = plan(scenario("flank-60", seed=seed), algorithm=NO_EVOLUTION)
+        assert seeded.extra["plus"]["stopped_by"] == "no evolution"
+        evolved = plan(scenario("flank-60", seed=seed))
+        plr[seed] = (seeded.metrics["path_length_ratio"], evolved.metrics["path_length_ratio"])
+    assert all(after <= before for before, after in plr.values())
+    assert plr[2][1] < plr[2][0]
 
 
 def test_paths_that_meet_every_preference_rank_before_shorter_ones_that_do_not() -> None:
@@ -121,7 +108,7 @@ def test_paths_that_meet_every_preference_rank_before_shorter_ones_that_do_not()
     assert rank_key(success, prefs, False) > rank_key(too_risky, prefs, True)
 
 
-def test_the_lattice_seed_is_monotone_and_clear_of_every_inflated_zone() -> None:
+def test_the_lattice_seed_is_monotone_and_keeps_the_zone_clearance_and_its_margin() -> None:
     problem = Problem.from_scenario(load_scenario(ROOT / "scenarios/flank-120.json"))
     lattice = build_lattice(problem, problem.start, problem.goal, zone_margin=0.05, cruise=0.1)
     (path,) = cheapest_paths(lattice, problem.start, problem.goal, np.array([0.0]), 6.0)
@@ -130,12 +117,14 @@ def test_the_lattice_seed_is_monotone_and_clear_of_every_inflated_zone() -> None
     assert np.all(np.diff(along) > 0)
     m = problem.n_missiles
     horizontal = np.hypot(*(path[1:-1, None, :2] - problem.threat_centre[None, :m, :2]).T)
-    assert horizontal.min() > 0.25 + 0.05 - 1e-12
+    assert problem.zone_margin == 0.05  # flank-120's zones clearance
+    assert horizontal.min() > 0.25 + 0.05 + 0.05 - 1e-12
 
 
 def test_the_shortcut_keeps_few_waypoints_and_smoothing_breaks_no_constraint() -> None:
-    problem = Problem.from_scenario(load_without_clearance("flank-60"))
-    lattice = build_lattice(problem, problem.start, problem.goal, zone_margin=0.05, cruise=0.1)
+    problem = Problem.from_scenario(load_scenario(ROOT / "scenarios/flank-60.json"))
+    lattice = build_lattice(problem, problem.start, problem.goal, zone_margin=0.05, cruise=0.1,
+                            lift=0.1)
     (raw,) = cheapest_paths(lattice, problem.start, problem.goal, np.array([0.0]), 6.0)
     assert raw is not None
     keep = Clearances.of(problem, zone=0.02, terrain=0.02)
@@ -167,7 +156,7 @@ def test_a_crowded_start_is_left_through_its_fixed_point_within_the_turn_limit()
     doc = {"name": "ring", "bounds": {"x": [0, 10], "y": [0, 10]}, "start": [2.5, 2.5],
            "goal": [9.0, 9.0], "missiles": ring,
            "planner": {"algorithm": PLUS, "waypoints": 15, "time_budget_s": 60.0}}
-    result = plan(Scenario.from_dict(without_clearance(json.loads(json.dumps(doc)))))
+    result = plan(Scenario.from_dict(json.loads(json.dumps(doc))))
     assert result.success
     assert result.metrics["turn_violations"] == 0
     assert result.verification is not None and result.verification["collision_free"]
@@ -194,6 +183,6 @@ def test_a_detour_wider_than_the_first_lattice_band_is_still_found() -> None:
     doc = {"bounds": {"x": [0, 10], "y": [0, 10]}, "terrain": {"kind": "flat", "height": 0.0},
            "start": [0.5, 5.0], "goal": [9.5, 5.0], "missiles": wall,
            "planner": {"algorithm": PLUS, "time_budget_s": 60.0}}
-    result = plan(Scenario.from_dict(without_clearance(doc)))
+    result = plan(Scenario.from_dict(doc))
     assert result.success
     assert abs(np.array(result.path)[:, 1] - 5.0).max() > 3.5

@@ -53,7 +53,7 @@ def algorithm(settings: PlusSettings = DEFAULT) -> Algorithm:
                rng: np.random.Generator) -> SeparateJADEPlus:
         return SeparateJADEPlus(problem, np.asarray(route.points, dtype=np.float64),
                                 tuple(bool(a) for a in route.automatic), scenario, rng,
-                                settings)
+                                settings, obstructions=route.obstructions)
 
     def stop(scenario: Scenario, should_stop: StopCallback | None) -> Termination:
         return termination(scenario, should_stop, settings)

@@ -18,6 +18,7 @@ radar weights at once (one batch dimension), in a few array operations per colum
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,11 @@ class Lattice:
     row0: int  # the row of y' = 0
     altitude: FloatArray  # (C + 1, J) flight altitude; inf where blocked
     _risk: FloatArray | None = None
+    #: (C + 1, J): nodes the path may fly to straight from the start (``launch``) or from which
+    #: it may fly straight to the goal (``landing``), besides the moves between columns; None:
+    #: only those moves (see :func:`mark_ends`)
+    launch: BoolArray | None = None
+    landing: BoolArray | None = None
 
     @property
     def risk(self) -> FloatArray:
@@ -145,14 +151,40 @@ def _add_radar_risk(problem: Problem, frame: RotatedFrame, xp: FloatArray, yp: F
     risk += np.bincount(flat, weights=value, minlength=risk.size).reshape(risk.shape)
 
 
+def mark_ends(lattice: Lattice, start: FloatArray, goal: FloatArray,
+              clear: Callable[[FloatArray, FloatArray], BoolArray], reach: float) -> None:
+    """Mark the nodes within ``reach`` (horizontally) of the start whose chord from it is
+    ``clear`` (a (n, 3), b (n, 3) -> (n,)) as launch nodes, and those near the goal whose chord
+    to it is clear as landing nodes. Near an end on the ground the path has to climb out of the
+    terrain clearance's ramp (SPEC §1) and keep the slope limit: the first move of the
+    lattice (one column, at most two rows across) often can not, a longer chord in a better
+    direction can."""
+    xy = lattice.frame.to_xy(*np.meshgrid(lattice.xp, lattice.yp, indexing="ij"))
+    pts = np.concatenate([xy, lattice.altitude[..., None]], axis=-1)  # (C + 1, J, 3)
+    free = np.isfinite(lattice.altitude)
+    free[0] = free[-1] = False
+    for end, name in ((start, "launch"), (goal, "landing")):
+        near = free & (np.hypot(xy[..., 0] - end[0], xy[..., 1] - end[1]) <= reach)
+        cc, rr = np.nonzero(near)
+        mark = np.zeros(free.shape, dtype=bool)
+        if cc.size:
+            nodes = pts[cc, rr]
+            ends = np.broadcast_to(end, nodes.shape)
+            ok = clear(ends, nodes) if name == "launch" else clear(nodes, ends)
+            mark[cc[ok], rr[ok]] = True
+        setattr(lattice, name, mark)
+
+
 def cheapest_paths(lattice: Lattice, start: FloatArray, goal: FloatArray,
                    radar_weights: FloatArray, risk_density: float, *,
                    max_row_step: int = MAX_ROW_STEP) -> list[FloatArray | None]:
     """For each radar weight, the cheapest monotone lattice path start -> goal as Cartesian
-    points (C + 1, 3), the true start and goal at its ends; None where the lattice has none.
+    points (one per column it visits, at most C + 1, 3), the true start and goal at its ends;
+    None where the lattice has none.
 
     A move from node (c - 1, r - a) to (c, r) costs its 3-D length times 1 + weight * density *
-    the arrival node's risk."""
+    the arrival node's risk; so does a chord from the start to a launch node or from a landing
+    node to the goal (:func:`mark_ends`)."""
     xp, yp, alt = lattice.xp, lattice.yp, lattice.altitude
     n_col, n_row = alt.shape
     n_w = len(radar_weights)
@@ -188,24 +220,61 @@ def cheapest_paths(lattice: Lattice, start: FloatArray, goal: FloatArray,
     n_a = len(steps)
     window = np.lib.stride_tricks.sliding_window_view(padded_c, n_a, axis=1)  # (W, J, K)
     w_idx, r_idx = np.arange(n_w)[:, None], np.arange(n_row)[None, :]
+    launch = landing = None
+    if lattice.launch is not None and lattice.landing is not None:
+        xy_all = lattice.frame.to_xy(*np.meshgrid(xp, yp, indexing="ij"))
+        nodes = np.concatenate([xy_all, z0[..., None]], axis=-1)
+
+        def chord(end: FloatArray, mask: BoolArray) -> FloatArray:
+            out = np.full(mask.shape, np.inf)
+            out[mask] = np.linalg.norm(nodes[mask] - end, axis=-1)
+            return out
+
+        launch = chord(start, lattice.launch) * unit  # (W, C + 1, J)
+        landing = chord(goal, lattice.landing) * unit[:, -1, lattice.row0][:, None, None]
+    best_landing = np.full(n_w, np.inf)
+    landed_at = np.zeros((n_w, 2), dtype=np.int64)
+    jumped = n_a  # a back pointer beyond the moves: arrived from the start by a launch chord
     for c in range(1, n_col):
         padded_c[:, pad:pad + n_row] = cost
         options = window + move[c - 1]
         k = np.argmin(options, axis=2)
         cost = options[w_idx, r_idx, k]
         back[c] = n_a - 1 - k
+        if launch is not None and landing is not None:
+            take = launch[:, c] < cost
+            cost = np.where(take, launch[:, c], cost)
+            back[c] = np.where(take, jumped, back[c])
+            total = cost + landing[:, c]
+            r_best = np.argmin(total, axis=1)
+            better = total[np.arange(n_w), r_best] < best_landing
+            best_landing = np.where(better, total[np.arange(n_w), r_best], best_landing)
+            landed_at[better] = np.column_stack([np.full(int(better.sum()), c), r_best[better]])
     out: list[FloatArray | None] = []
     for w in range(n_w):
-        if not np.isfinite(cost[w, lattice.row0]):
+        final = cost[w, lattice.row0]
+        if not np.isfinite(min(final, best_landing[w])):
             out.append(None)
             continue
-        rows = np.empty(n_col, dtype=np.int64)
-        r = lattice.row0
-        for c in range(n_col - 1, 0, -1):
-            rows[c] = r
-            r -= int(steps[back[c, w, r]])
-        rows[0] = r
-        xy = lattice.frame.to_xy(xp, yp[rows])
-        pts = np.column_stack([xy, z0[np.arange(n_col), rows]])
-        out.append(pts)
+        cols, rows_ = [], []
+        if best_landing[w] < final:  # the last chord lands on the goal from a landing node
+            c, r = int(landed_at[w, 0]), int(landed_at[w, 1])
+            cols.append(n_col - 1)
+            rows_.append(lattice.row0)
+        else:
+            c, r = n_col - 1, lattice.row0
+        while c > 0:
+            cols.append(c)
+            rows_.append(r)
+            b = int(back[c, w, r])
+            if b == jumped:
+                c, r = 0, lattice.row0
+                break
+            r -= int(steps[b])
+            c -= 1
+        cols.append(0)
+        rows_.append(r)
+        col_idx, row_idx = np.array(cols[::-1]), np.array(rows_[::-1])
+        xy = lattice.frame.to_xy(xp[col_idx], yp[row_idx])
+        out.append(np.column_stack([xy, z0[col_idx, row_idx]]))
     return out

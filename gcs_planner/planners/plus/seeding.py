@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs_planner.evaluation import Problem
-from gcs_planner.planners.plus.geometry import Clearances, shortcut, subdivide
-from gcs_planner.planners.plus.lattice import Lattice, build_lattice, cheapest_paths
+from gcs_planner.planners.plus.geometry import Clearances, chords_clear, shortcut, subdivide
+from gcs_planner.planners.plus.lattice import Lattice, build_lattice, cheapest_paths, mark_ends
 from gcs_planner.planners.plus.settings import PlusSettings
 
 FloatArray = NDArray[np.float64]
@@ -23,8 +23,9 @@ class LatticePaths:
     first weight's paths at once, the others' together when first asked for."""
 
     def __init__(self, whole: Problem, fixed_points: FloatArray, settings: PlusSettings,
-                 margin: float, weights: tuple[float, ...]) -> None:
+                 keep: Clearances, margin: float, weights: tuple[float, ...]) -> None:
         self.whole = whole
+        self.keep = keep
         self.margin = margin
         self.weights = np.asarray(weights, dtype=np.float64)
         self.ends = list(itertools.pairwise(fixed_points))
@@ -49,8 +50,14 @@ class LatticePaths:
 
     def _lattice(self, a: FloatArray, b: FloatArray, band: float | None) -> Lattice:
         s = self.settings
-        return build_lattice(self.whole, a, b, zone_margin=self.margin, cruise=s.cruise,
-                             lift=s.lift, band=band)
+        lattice = build_lattice(self.whole, a, b, zone_margin=self.margin, cruise=s.cruise,
+                                lift=s.lift, band=band)
+        if self.whole.terrain_clearance > 0:
+            # the path climbs out of the ramp of the terrain clearance at the leg's ends
+            keep = self.keep
+            mark_ends(lattice, a, b, lambda p, q: chords_clear(self.whole, p, q, keep),
+                      s.end_reach)
+        return lattice
 
     def __len__(self) -> int:
         return len(self.weights)
@@ -75,8 +82,10 @@ class SeedLattices:
     shortest path (radar weight 0), then the other radar weights on the first margin's lattice;
     each margin's lattices built when first needed."""
 
-    def __init__(self, whole: Problem, fixed_points: FloatArray, settings: PlusSettings) -> None:
+    def __init__(self, whole: Problem, fixed_points: FloatArray, settings: PlusSettings,
+                 keep: Clearances) -> None:
         self.whole, self.fixed_points, self.settings = whole, fixed_points, settings
+        self.keep = keep
         self.variants = list(settings.seeds)
         self._weights: dict[float, tuple[float, ...]] = {}
         for m, w in self.variants:  # each margin's weights, in the order they are tried
@@ -90,7 +99,7 @@ class SeedLattices:
         margin, weight = self.variants[v]
         if margin not in self._by_margin:
             self._by_margin[margin] = LatticePaths(self.whole, self.fixed_points, self.settings,
-                                                   margin, self._weights[margin])
+                                                   self.keep, margin, self._weights[margin])
         return self._by_margin[margin].leg_paths(self._weights[margin].index(weight))
 
 

@@ -30,6 +30,9 @@ class PlusSettings:
     #: scenario's terrain clearance, SPEC §1)
     cruise: float = 0.1
     lift: float = 0.1
+    #: with a terrain clearance, the path may leave the start (and reach the goal, each fixed
+    #: point) by a chord to a lattice node this far from it (lattice.mark_ends)
+    end_reach: float = 0.5
     #: the lattice covers this band around each leg's line first (the whole map when the
     #: band's path comes within ``band_edge`` of its edge)
     lattice_band: float | None = 3.0

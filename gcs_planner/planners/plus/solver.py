@@ -35,18 +35,22 @@ from gcs_planner.scenario import Scenario
 FloatArray = NDArray[np.float64]
 
 NO_EVOLUTION = "no evolution"
+OBSTRUCTED = "obstructed"
 
 
 class SeparateJADEPlus:
     """separate-jade-plus through the fixed points ``fixed_points`` (m + 2, 3; start and goal
     included; ``automatic[k]`` when point k is an automatic IF, which the turn repair may cut,
-    not a user via) of ``problem``."""
+    not a user via) of ``problem``. With ``obstructions`` (the free-space analysis' proof that
+    no flyable path exists, :func:`gcs_planner.fixed_points.obstructions`) it makes its first
+    seed only, for inspection, and stops."""
 
     records_initial = True
 
     def __init__(self, problem: Problem, fixed_points: FloatArray, automatic: tuple[bool, ...],
                  scenario: Scenario, rng: np.random.Generator,
-                 settings: PlusSettings = DEFAULT) -> None:
+                 settings: PlusSettings = DEFAULT, *,
+                 obstructions: tuple[str, ...] = ()) -> None:
         # the terrain clearance ramps from every fixed point of the route (SPEC §1)
         problem = problem.with_fixed_points(fixed_points[1:-1])
         self.problem = problem
@@ -55,13 +59,14 @@ class SeparateJADEPlus:
         self.population_size = scenario.planner.population
         self.generations = scenario.planner.generations
         self.automatic = automatic
+        self.obstructions = obstructions
         self.wholes = Wholes(problem, check_zone=settings.check_zone_margin,
                              check_terrain=settings.check_terrain_margin)
         self.selection = PlusSelection(self.wholes, Preferences.from_scenario(scenario))
         self.keep = Clearances.of(problem, zone=settings.chord_zone_margin,
                                   terrain=settings.chord_terrain_margin)
-        self.seeds = Seeds(problem, SeedLattices(problem, fixed_points, settings), self.keep,
-                           settings)
+        self.seeds = Seeds(problem, SeedLattices(problem, fixed_points, settings, self.keep),
+                           self.keep, settings)
         self.legs_of = LegProblems(problem, settings)
         self.generation = 0
         self._next_seed = 0
@@ -91,6 +96,8 @@ class SeparateJADEPlus:
         return pop
 
     def finished(self) -> str | None:
+        if self.obstructions:
+            return OBSTRUCTED
         if self._unsmoothed is not None or self._next_seed < len(self.seeds):
             return None
         if self._evolution is not None:
