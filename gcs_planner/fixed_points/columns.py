@@ -271,7 +271,9 @@ def shekel_slope_bound(terrain: Shekel, raster: Raster, radius: float,
     r = np.hypot(cx.reshape(-1, 1) - terrain.a1, cy.reshape(-1, 1) - terrain.a2)
     peak = np.clip(np.sqrt(terrain.c / 3.0), np.maximum(r - reach, 0.0), r + reach)
     bound = (2 * terrain.scale * peak / (peak**2 + terrain.c) ** 2).sum(axis=1)
-    out: FloatArray = bound[coarse.node_of(raster.nodes_xy(np.arange(raster.size)))]
+    ci = np.clip(np.rint((raster.xs - coarse.x0) / coarse.dx), 0, coarse.nx - 1).astype(np.int64)
+    cj = np.clip(np.rint((raster.ys - coarse.y0) / coarse.dy), 0, coarse.ny - 1).astype(np.int64)
+    out: FloatArray = bound[(cj[:, None] * coarse.nx + ci[None, :]).reshape(-1)]
     return out
 
 

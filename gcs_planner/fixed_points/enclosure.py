@@ -88,11 +88,13 @@ def obstructions(scenario: Scenario, problem: Problem) -> list[str]:
             if space.plane_separated(raster):
                 return space.separated(raster)
             continue
-        if space.joined(raster):
-            return []
-        proof = space.separated(raster)
-        if proof:
-            return proof
+        # the first raster looks for the common answer first (the ends are joined); once it
+        # could not tell, an enclosure is the likelier answer
+        for check in ("joined", "separated") if cells == LEVELS[0] else ("separated", "joined"):
+            if check == "joined" and space.joined(raster):
+                return []
+            if check == "separated" and (proof := space.separated(raster)):
+                return proof
     return []
 
 

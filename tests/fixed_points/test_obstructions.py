@@ -13,6 +13,7 @@ from repo_paths import SCENARIOS
 from gcs_planner.evaluation import Problem
 from gcs_planner.fixed_points import obstructions, plan_route
 from gcs_planner.geometry import segment_zone_distance
+from gcs_planner.planners import plan
 from gcs_planner.scenario import Scenario, load_scenario
 
 SOLVABLE = ["paper-7", "paper-15", "paper-30", "paper-60", "paper-120", "flank-30", "flank-60",
@@ -212,3 +213,14 @@ def test_no_reason_is_given_where_a_flyable_path_is_known(seed: int) -> None:
     problem = Problem.from_scenario(scenario)
     np.testing.assert_allclose(path[[0, -1]], [problem.start, problem.goal])
     assert obstructions(scenario, problem) == []
+
+
+@pytest.mark.parametrize("algorithm", ["separate-jade", "separate-jade-plus"])
+def test_a_plan_that_cannot_be_flown_says_why_first(algorithm: str) -> None:
+    scenario = load_scenario(SCENARIOS / "enclosed-goal.json").with_planner(
+        algorithm=algorithm, generations=5)
+    result = plan(scenario)
+    assert result.flyable is False
+    assert result.unflyable_reasons is not None
+    assert result.unflyable_reasons[0].startswith("the goal is enclosed by kill zones missiles[")
+    assert result.path[0][:2] == scenario.start[:2] and result.path[-1][:2] == scenario.goal[:2]
