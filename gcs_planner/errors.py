@@ -27,6 +27,18 @@ class TerrainAccessError(GcsPlannerError, PermissionError):
     or a symlink): refused before it is opened."""
 
 
+class NotFlyable(GcsPlannerError):
+    """A result that is not flyable (SPEC §3), or whose scenario gives no geo origin, was to be
+    uploaded without force (SPEC §6). ``reasons`` says why, one line each, the headline first."""
+
+    def __init__(self, reasons: list[str]) -> None:
+        self.reasons = list(reasons)
+        more = len(self.reasons) - 1
+        super().__init__(f"not flyable: {self.reasons[0] if self.reasons else 'unknown'}"
+                         f"{f' (and {more} more)' if more > 0 else ''}; force the upload to "
+                         "send it anyway")
+
+
 class PlanningError(GcsPlannerError):
     """The planner could not run (not: it ran and found no feasible path; that is a result)."""
 

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from gcs_planner.errors import NotFlyable
 from gcs_planner.evaluation import Preferences, Problem, evaluate_paths, meets, metrics_dict
 from gcs_planner.result import PlanResult
 from gcs_planner.scenario import Scenario
@@ -121,6 +122,43 @@ def upload_refusal(result: PlanResult) -> list[str]:
         reasons.append(f"the scenario gives no geo origin: the mission sits at the default one "
                        f"({origin.lat}, {origin.lon}), not a place the operator chose")
     return list(dict.fromkeys(reasons))
+
+
+def check_upload(result: PlanResult, *, force: bool = False) -> list[str]:
+    """The reasons :func:`upload_refusal` finds; raises NotFlyable when there are some and the
+    upload is not ``force``d (then the caller records it as forced)."""
+    reasons = upload_refusal(result)
+    if reasons and not force:
+        raise NotFlyable(reasons)
+    return reasons
+
+
+#: The key under which a JSON export (.plan, GeoJSON) says the mission is not flyable.
+EXPORT_KEY = "gcsPlannerSafety"
+
+
+def annotate_export(text: str, fmt: str, reasons: Sequence[str]) -> str:
+    """A mission export that says it is not flyable, where its format has room (SPEC §6):
+    a top-level ``gcsPlannerSafety`` member in a QGroundControl .plan and in GeoJSON (a foreign
+    member, RFC 7946 §6.1; both readers ignore keys they do not know), a ``<description>`` of
+    the KML document. Items JSON (a bare list) and WPL (no comments) have none: the CLI's
+    stderr and the API's ``X-Flyable`` header say it instead."""
+    if not reasons:
+        return text
+    if fmt in ("qgc", "geojson"):
+        import json
+
+        doc = json.loads(text)
+        doc[EXPORT_KEY] = {"flyable": False, "unflyable_reasons": list(reasons)}
+        return json.dumps(doc, indent=2 if fmt == "qgc" else 1) + "\n"
+    if fmt == "kml":
+        from xml.sax.saxutils import escape
+
+        note = escape("NOT FLYABLE (uploads refuse it without force): " + "; ".join(reasons))
+        head, sep, tail = text.partition("<Document>")
+        if sep:
+            return f"{head}{sep}\n    <description>{note}</description>{tail}"
+    return text
 
 
 class _Words:
@@ -246,5 +284,6 @@ class _Words:
         return out
 
 
-__all__ = ["EXIT_NOT_FLYABLE", "Flyability", "assess", "document", "in_metres", "recheck",
-           "result_fields", "upload_refusal"]
+__all__ = ["EXIT_NOT_FLYABLE", "EXPORT_KEY", "Flyability", "annotate_export", "assess",
+           "check_upload", "document", "in_metres", "recheck", "result_fields",
+           "upload_refusal"]

@@ -25,7 +25,9 @@ def register(subparsers: Any) -> None:
     upload = subparsers.add_parser(
         "upload", help="upload a result's mission to an autopilot over MAVLink",
         description="Upload a result's mission (SPEC §5). Exit 0 only after MAV_MISSION_ACCEPTED "
-                    "(and, with --verify, a matching read-back).")
+                    "(and, with --verify, a matching read-back). A result that is not flyable "
+                    "(SPEC §3), or whose scenario gives no geo origin, is refused unless "
+                    "--force: exit 3 with the reason.")
     upload.add_argument("result", metavar="RESULT.json")
     upload.add_argument("--endpoint", required=True, metavar="URL",
                         help="pymavlink connection: udpout:HOST:PORT, udpin:HOST:PORT, "
@@ -38,6 +40,8 @@ def register(subparsers: Any) -> None:
     upload.add_argument("--target-system", type=int, default=None, metavar="ID",
                         help="vehicle system id (default: from its first heartbeat)")
     upload.add_argument("--target-component", type=int, default=None, metavar="ID")
+    upload.add_argument("--force", action="store_true",
+                        help="upload even a result that is not flyable (said on stderr)")
     upload.set_defaults(handler=run_upload)
 
     mock = subparsers.add_parser(
@@ -71,17 +75,20 @@ def _write(text: str, output: str | None) -> None:
 
 
 def run_mission(args: argparse.Namespace) -> int:
+    from gcs_planner.flyability import annotate_export, upload_refusal
     from gcs_planner.mission import build_mission, export_mission
     from gcs_planner.result import load_result
 
     result = load_result(args.result)
     mission = build_mission(result)
-    if result.scenario.geo_defaulted:
-        origin = result.scenario.geo.origin
-        print(f"gcs-planner mission: warning: the scenario gives no geo origin, so this mission "
-              f"sits at the default one ({origin.lat}, {origin.lon}); it is not a place to fly "
-              "(upload refuses it without --force)", file=sys.stderr)
-    _write(export_mission(mission, args.format), args.output)
+    reasons = upload_refusal(result)  # exported all the same, but said
+    for reason in reasons:
+        print(f"gcs-planner mission: warning: {reason}", file=sys.stderr)
+    if reasons:
+        print("gcs-planner mission: warning: this mission is not for flight: `gcs-planner "
+              "upload` refuses it without --force", file=sys.stderr)
+    _write(annotate_export(export_mission(mission, args.format), args.format, reasons),
+           args.output)
     return 0
 
 
@@ -108,6 +115,8 @@ class _ProgressLine:
 
 
 def run_upload(args: argparse.Namespace) -> int:
+    from gcs_planner.errors import NotFlyable
+    from gcs_planner.flyability import EXIT_NOT_FLYABLE, check_upload
     from gcs_planner.mavlink import upload_mission
     from gcs_planner.mission import build_mission
     from gcs_planner.result import load_result
@@ -116,7 +125,17 @@ def run_upload(args: argparse.Namespace) -> int:
         raise MissionError(f"--timeout-s: must be a positive number, got {args.timeout_s}")
     if args.retries < 0:
         raise MissionError(f"--retries: must be >= 0, got {args.retries}")
-    mission = build_mission(load_result(args.result))
+    result = load_result(args.result)
+    try:
+        forced = check_upload(result, force=args.force)
+    except NotFlyable as exc:
+        more = f" (and {len(exc.reasons) - 1} more)" if len(exc.reasons) > 1 else ""
+        print(f"gcs-planner upload: refused, not flyable: {exc.reasons[0]}{more}; --force "
+              "uploads it anyway", file=sys.stderr)
+        return EXIT_NOT_FLYABLE
+    for reason in forced:
+        print(f"gcs-planner upload: warning: forced although {reason}", file=sys.stderr)
+    mission = build_mission(result)
     line = _ProgressLine(sys.stderr)
     try:
         outcome = upload_mission(args.endpoint, mission, verify=args.verify,
@@ -127,7 +146,8 @@ def run_upload(args: argparse.Namespace) -> int:
         line.end()
     checked = ", read-back verified" if outcome.verified else ""
     print(f"uploaded {outcome.item_count} items to system {outcome.target_system} component "
-          f"{outcome.target_component}: {outcome.result}{checked} ({outcome.elapsed_s:.2f} s)")
+          f"{outcome.target_component}: {outcome.result}{checked} ({outcome.elapsed_s:.2f} s)"
+          f"{' (forced: not flyable)' if forced else ''}")
     return 0
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from gcs_planner.errors import GcsPlannerError
+from gcs_planner.flyability import EXIT_NOT_FLYABLE
 from gcs_planner.result import PlanResult, Progress, load_result
 from gcs_planner.scenario import load_scenario
 
@@ -15,8 +16,13 @@ from gcs_planner.scenario import load_scenario
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "plan", help="plan a scenario and write the result",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Plan SCENARIO.json (SPEC §1) and write the result (SPEC §3). Options "
-        "override the scenario's planner settings.")
+        "override the scenario's planner settings.",
+        epilog="exit status: 0 the path is flyable; 1 an error (bad input, unreadable file); "
+        "2 bad usage;\n"
+        f"{EXIT_NOT_FLYABLE} planned, but the path is not flyable (the result is written all "
+        "the same; the\nsummary and stderr say why)")
     p.add_argument("scenario", metavar="SCENARIO.json")
     p.add_argument("-o", "--output", metavar="RESULT.json",
                    help="where to write the result (default: print only the summary)")
@@ -101,8 +107,54 @@ def summary(result: PlanResult) -> str:
         f"G_c {gen('constraints')}, G_s {gen('primary')}, G_t {gen('all')}",
         f"waypoints  {len(result.path)} ({len(result.fixed_points)} fixed points)",
         f"elapsed    {result.elapsed_s:.3f} s",
+        *safety_lines(result),
     ]
     return "\n".join(lines)
+
+
+def safety_lines(result: PlanResult) -> list[str]:
+    """The summary's lines on flight safety: the clearances kept (in metres when the scenario
+    gives geo) and whether the path is flyable, with every reason when it is not."""
+    v = result.verification or {}
+    metres = v.get("metres")
+    clearance = result.scenario.limits.clearance
+
+    def length(key: str, units: float | None) -> str:
+        if units is None:
+            return "-"
+        if isinstance(metres, dict) and metres.get(key) is not None:
+            return f"{metres[key]:.2f} m"
+        return f"{units:.4g}"
+
+    lines = []
+    if v:
+        zone = v.get("kill_zone_clearance")
+        which = f"kill zone {v.get('nearest_missile')} ({v.get('nearest_missile_shape')})"
+        if zone is None:
+            nearest = "no kill zones"
+        elif zone < 0:
+            inside = metres.get("kill_zone_clearance") if isinstance(metres, dict) else None
+            nearest = (f"{-inside:.2f} m" if inside is not None else f"{-zone:.4g}") + \
+                f" inside {which}"
+        else:
+            nearest = f"{length('kill_zone_clearance', zone)} from {which}"
+        lines.append(f"zones      {nearest}   (>= "
+                     f"{length('required_zone_clearance', clearance.zones)})")
+        if "terrain_margin" in v:
+            lines.append(
+                f"terrain    {length('terrain_clearance', v.get('terrain_clearance'))} above "
+                f"the ground, margin {length('terrain_margin', v.get('terrain_margin'))}   "
+                f"(>= {length('required_terrain_clearance', clearance.terrain)}, less near "
+                "the start, goal and fixed points)")
+    reasons = result.unflyable_reasons or []
+    if result.flyable:
+        lines.append("flyable    yes")
+    elif result.flyable is None:
+        lines.append("flyable    not assessed")
+    else:
+        lines.append(f"flyable    NO: {reasons[0] if reasons else 'not flyable'}")
+        lines += [f"           {r}" for r in reasons[1:]]
+    return lines
 
 
 def run_plan(args: argparse.Namespace) -> int:
@@ -131,6 +183,10 @@ def run_plan(args: argparse.Namespace) -> int:
     print(summary(result))
     if output is not None:
         print(f"result     {output}")
+    if not result.flyable:
+        reasons = result.unflyable_reasons or ["not assessed"]
+        print(f"gcs-planner plan: not flyable: {reasons[0]}", file=sys.stderr)
+        return EXIT_NOT_FLYABLE
     return 0
 
 

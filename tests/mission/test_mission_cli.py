@@ -1,4 +1,7 @@
 """``gcs-planner mission``, ``upload`` and ``mock-autopilot``."""
+# The hand-made results here are not flyable (SPEC §3: no geo origin, no clearance): these tests
+# are about the transfer, so they upload with --force (tests/cli/test_upload_refusal.py is about
+# the refusal).
 
 from __future__ import annotations
 
@@ -58,7 +61,7 @@ def test_a_bad_result_file_is_one_line_and_exit_1(tmp_path: Path, capsys: Any) -
 def test_upload_exits_0_after_an_accepted_and_verified_upload(result_file: Any,
                                                               capsys: Any) -> None:
     with MockAutopilot(flavour="ardupilot") as mock:
-        code = main(["upload", result_file(), "--endpoint", mock.endpoint, "--verify",
+        code = main(["upload", "--force", result_file(), "--endpoint", mock.endpoint, "--verify",
                      "--timeout-s", "1"])
     assert code == 0
     assert "MAV_MISSION_ACCEPTED, read-back verified" in capsys.readouterr().out
@@ -68,7 +71,8 @@ def test_upload_exits_0_after_an_accepted_and_verified_upload(result_file: Any,
 def test_upload_exits_non_zero_naming_an_injected_nack(result_file: Any, capsys: Any) -> None:
     with MockAutopilot(flavour="ardupilot", faults=Faults(result="DENIED", result_seq=2)) \
             as mock:
-        code = main(["upload", result_file(), "--endpoint", mock.endpoint, "--timeout-s", "1"])
+        code = main(["upload", "--force", result_file(), "--endpoint", mock.endpoint,
+                     "--timeout-s", "1"])
     assert code == 1
     assert "MAV_MISSION_DENIED" in capsys.readouterr().err
 
@@ -80,7 +84,7 @@ def test_upload_to_a_dead_endpoint_fails_after_the_given_wait_with_a_clear_messa
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
-    code = main(["upload", result_file(), "--endpoint", f"udpout:127.0.0.1:{port}",
+    code = main(["upload", "--force", result_file(), "--endpoint", f"udpout:127.0.0.1:{port}",
                  "--timeout-s", "0.2", "--retries", "1"])
     assert code == 1
     assert f"no autopilot heartbeat on udpout:127.0.0.1:{port} within 0.4 s" in \
@@ -88,9 +92,9 @@ def test_upload_to_a_dead_endpoint_fails_after_the_given_wait_with_a_clear_messa
 
 
 def test_upload_rejects_a_bad_endpoint_and_bad_numbers(result_file: Any, capsys: Any) -> None:
-    assert main(["upload", result_file(), "--endpoint", "nonsense"]) == 1
+    assert main(["upload", "--force", result_file(), "--endpoint", "nonsense"]) == 1
     assert "SCHEME:HOST:PORT" in capsys.readouterr().err
-    assert main(["upload", result_file(), "--endpoint", "udpout:127.0.0.1:9",
+    assert main(["upload", "--force", result_file(), "--endpoint", "udpout:127.0.0.1:9",
                  "--timeout-s", "-1"]) == 1
     assert "--timeout-s" in capsys.readouterr().err
 
@@ -107,7 +111,7 @@ def test_mock_autopilot_command_serves_an_upload(result_file: Any, capsys: Any) 
     thread.start()
     try:
         time.sleep(0.2)
-        assert main(["upload", result_file(autopilot="px4"), "--endpoint",
+        assert main(["upload", "--force", result_file(autopilot="px4"), "--endpoint",
                      f"udpout:127.0.0.1:{port}", "--verify", "--timeout-s", "0.5"]) == 0
     finally:
         thread.join(timeout=5)
