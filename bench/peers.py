@@ -7,8 +7,9 @@
 
 Every planner's path, whatever produced it, is scored by the same global evaluation
 (``evaluate_paths``, eqs. 2-14, the scenario's N_d) and the same dense check
-(``gcs_planner.verification``): success (SPEC §2.12 and, for every planner alike, collision-free
-between the dividing points), collision-free, wall time, PLR.
+(``gcs_planner.verification``, with the scenario's ``limits.clearance``): success (SPEC §2.12
+and, for every planner alike, collision-free between the dividing points: flyable, SPEC §3),
+collision-free, wall time, PLR.
 
 - **OMPL RRTConnect / RRT\\*** plan in the 3-D box of the scenario's bounds with a state validity
   checker for the kill zones (balls and cylinders), the terrain and the bounds; motions are
@@ -31,7 +32,6 @@ import json
 import statistics
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -74,7 +74,9 @@ def run_ours(scenario: Scenario, problem: Problem, algorithm: str,
     seconds = time.perf_counter() - t0
     path = np.array(result.path)
     fixed = tuple(i for i, p in enumerate(result.path) if p in result.fixed_points)
-    return path, seconds, replace(problem, terrain_exempt=fixed) if fixed else problem
+    if not fixed:
+        return path, seconds, problem
+    return path, seconds, problem.with_fixed_points(path[list(fixed)], fixed)
 
 
 def run_ompl(problem: Problem, algorithm: str, seed: int, budget: float,
@@ -95,7 +97,9 @@ def run_ompl(problem: Problem, algorithm: str, seed: int, budget: float,
     space.setBounds(bounds)
     m = problem.n_missiles
     centre = problem.threat_centre[:m]
-    radius2 = problem.threat_radius[:m] ** 2
+    # limits.clearance (SPEC §1): zones widened by their clearance, the terrain clearance with
+    # its ramp from the start and the goal
+    radius2 = (problem.threat_radius[:m] + problem.zone_margin) ** 2
     weight = problem.threat_vertical_weight[:m]
     lo, hi = problem.bounds[:, 0], problem.bounds[:, 1]
     terrain = problem.terrain
@@ -104,7 +108,9 @@ def run_ompl(problem: Problem, algorithm: str, seed: int, budget: float,
         x, y, z = state[0], state[1], state[2]
         if not (lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]):
             return False
-        if z <= terrain.height_at(x, y):
+        above = z - terrain.height_at(x, y)
+        if above <= 0 or (problem.terrain_clearance > 0 and above < float(
+                problem.required_clearance(np.array([x, y, z])))):
             return False
         if m == 0:
             return True

@@ -45,14 +45,7 @@ Graph = dict[str, set[str]]
 #: today's offenders, to be removed (not added to): kind -> edges (importer, imported)
 KNOWN: dict[str, frozenset[Edge]] = {
     "service": frozenset(),
-    # the registry in planners/__init__ imports the planners that register themselves in it
-    # (compared: register; plus: ALGORITHMS, Algorithm)
-    "module cycle": frozenset({
-        ("gcs_planner.planners", "gcs_planner.planners.compared"),
-        ("gcs_planner.planners.compared", "gcs_planner.planners"),
-        ("gcs_planner.planners", "gcs_planner.planners.plus"),
-        ("gcs_planner.planners.plus", "gcs_planner.planners"),
-    }),
+    "module cycle": frozenset(),
     "layer cycle": frozenset(),
     "mavlink": frozenset(),
 }

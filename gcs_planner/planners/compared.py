@@ -43,8 +43,8 @@ from gcs_planner.evaluation import (
     evaluate_paths,
     waypoint_dominates,
 )
-from gcs_planner.planners import register
 from gcs_planner.planners.base import Population
+from gcs_planner.planners.registry import register
 from gcs_planner.planners.separate_jade import (
     ADAPTATION_C,
     Q_BEST,

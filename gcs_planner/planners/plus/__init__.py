@@ -30,11 +30,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from gcs_planner.evaluation import Problem
-from gcs_planner.planners import ALGORITHMS, Algorithm
 from gcs_planner.planners.base import StopCallback, Termination
 from gcs_planner.planners.plus.ranking import rank_key
 from gcs_planner.planners.plus.settings import DEFAULT, PlusSettings
 from gcs_planner.planners.plus.solver import SeparateJADEPlus, termination
+from gcs_planner.planners.registry import ALGORITHMS, Algorithm
 from gcs_planner.scenario import Scenario
 
 if TYPE_CHECKING:
