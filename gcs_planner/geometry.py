@@ -75,6 +75,17 @@ def segments_clear_of_zones(a: ArrayLike, b: ArrayLike, centre: ArrayLike, weigh
                                  axis=1))
     if near.size == 0:
         return np.ones(len(a), dtype=bool)
-    distance = segment_zone_distance(a, b, c[near], w[near])  # (n, K')
-    out: BoolArray = np.all(distance > r[near][None, :], axis=1)
+    # the formula of segment_zone_closest written out per component and squared: this check
+    # runs on every chord separate-jade-plus tries, where the (n, K, 3) temporaries cost 3x
+    cn, wn = c[near], w[near][None, :]
+    d = b - a
+    apx = cn[None, :, 0] - a[:, None, 0]
+    apy = cn[None, :, 1] - a[:, None, 1]
+    apz = (cn[None, :, 2] - a[:, None, 2]) * wn
+    dz = d[:, None, 2] * wn
+    dd = (d[:, 0] ** 2 + d[:, 1] ** 2)[:, None] + dz * dz
+    t = np.clip((apx * d[:, None, 0] + apy * d[:, None, 1] + apz * dz)
+                / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    gx, gy, gz = apx - t * d[:, None, 0], apy - t * d[:, None, 1], apz - t * dz
+    out: BoolArray = np.all(gx * gx + gy * gy + gz * gz > (r[near] ** 2)[None, :], axis=1)
     return out
