@@ -30,6 +30,7 @@ from gcs_planner.errors import (
     PlanningError,
     ResultError,
     ScenarioError,
+    TerrainAccessError,
     TerrainError,
     TransferError,
     TransferTimeout,
@@ -150,6 +151,7 @@ def loc_of(field: str) -> list[str | int]:
 STATUS_BY_ERROR: tuple[tuple[type[BaseException], int], ...] = (
     (NotAuthenticatedError, 401),
     (EndpointNotAllowed, 403),
+    (TerrainAccessError, 403),
     (JobNotFoundError, 404),
     (JobNotReadyError, 409),
     (ConflictError, 409),

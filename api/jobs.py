@@ -73,7 +73,8 @@ class JobManager:
         s = self.settings
         return WorkerSlot(index, plan_function=s.plan_function, nice=s.worker_nice,
                           progress_interval_s=s.progress_interval_s,
-                          cancel_grace_s=s.cancel_grace_s)
+                          cancel_grace_s=s.cancel_grace_s,
+                          terrain_dir=None if s.terrain_dir is None else str(s.terrain_dir))
 
     # -- life cycle -----------------------------------------------------------------------------
     async def start(self) -> None:

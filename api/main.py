@@ -17,7 +17,7 @@ from api.deps import require_api_key
 from api.jobs import JobManager
 from api.metrics import ServiceMetrics
 from api.middleware import BodySizeLimit, RequestContext
-from api.routers import health, plans
+from api.routers import health, plans, terrain
 from api.settings import Settings, get_settings
 from api.store import AsyncStore, open_store
 from api.uploads import Uploader
@@ -85,13 +85,15 @@ def create_app(settings: Settings | None = None, *,
     app.state.metrics = metrics
     errors.install(app)
     # outermost last: the request id and the catch-all 500 wrap everything, gzip the answers
-    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes,
+                       streamed={"/terrain/": settings.terrain_max_bytes})
     app.add_middleware(GZipMiddleware, minimum_size=settings.gzip_min_bytes)
     app.add_middleware(RequestContext)
     app.include_router(health.router)
     # the key is asked for only when the service has one
     secured = [Depends(require_api_key)] if settings.api_key is not None else []
     app.include_router(plans.router, dependencies=secured)
+    app.include_router(terrain.router, dependencies=secured)
     app.include_router(health.metrics_router, dependencies=secured)
     docs.install(app)
 

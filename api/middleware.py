@@ -78,11 +78,15 @@ class RequestContext:
 
 class BodySizeLimit:
     """Reads at most ``max_bytes`` of a request body; above that answers 413 without calling the
-    app. The body read is handed on unchanged."""
+    app. The body read is handed on unchanged. Paths under a ``streamed`` prefix (uploads of
+    large files) have their own cap: a larger declared Content-Length is 413 at once, and the
+    body is passed on unread for the route to stream to disk and count."""
 
-    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+    def __init__(self, app: ASGIApp, max_bytes: int,
+                 streamed: dict[str, int] | None = None) -> None:
         self.app = app
         self.max_bytes = max_bytes
+        self.streamed = dict(streamed or {})
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http" or scope["method"] in ("GET", "HEAD", "OPTIONS", "DELETE"):
@@ -97,6 +101,14 @@ class BodySizeLimit:
                     await reply_problem(send, 400, "invalid Content-Length",
                                         instance=scope["path"])
                     return
+        cap = next((c for prefix, c in self.streamed.items()
+                    if scope["path"].startswith(prefix)), None)
+        if cap is not None:
+            if declared is not None and declared > cap:
+                await self._too_large(send, scope, cap, "GCS_TERRAIN_MAX_BYTES")
+                return
+            await self.app(scope, receive, send)
+            return
         if declared is not None and declared > self.max_bytes:
             await self._too_large(send, scope)
             return
@@ -125,8 +137,9 @@ class BodySizeLimit:
 
         await self.app(scope, replay, send)
 
-    async def _too_large(self, send: Send, scope: Scope) -> None:
-        message = f"the request body exceeds {self.max_bytes} bytes (GCS_MAX_BODY_BYTES)"
+    async def _too_large(self, send: Send, scope: Scope, cap: int | None = None,
+                         setting: str = "GCS_MAX_BODY_BYTES") -> None:
+        message = f"the request body exceeds {cap or self.max_bytes} bytes ({setting})"
         await reply_problem(send, 413, message, instance=scope["path"],
                             errors=[issue(["body"], message, "body_too_large")])
 

@@ -6,10 +6,13 @@ from __future__ import annotations
 
 import os
 from functools import lru_cache
+from pathlib import Path
 from typing import Annotated, Any
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+from gcs_planner.dem import TerrainFiles
 
 
 def _default_workers() -> int:
@@ -113,6 +116,19 @@ class Settings(BaseSettings):
     upload_timeout_s: float = Field(1.5, gt=0, description="MAVLink per-message timeout of "
                                     "an upload, seconds (a request may set its own).")
     upload_retries: int = Field(5, ge=0, description="Resends per message of an upload.")
+
+    # -- terrain (DEMs) ---------------------------------------------------------------------------
+    terrain_dir: Path | None = Field(
+        None, description="The one directory DEMs (terrain kind geotiff) are read from and "
+        "PUT /terrain writes to: a scenario's terrain.path names a file in it, and a path that "
+        "leads outside it (absolute, .., a symlink) is refused (403). Unset: no DEM is read.")
+    terrain_max_bytes: int = Field(256 * 2**20, ge=1024,
+                                   description="Largest GeoTIFF PUT /terrain takes (413 above).")
+
+    @property
+    def terrain_files(self) -> TerrainFiles:
+        """Where scenarios' geotiff paths are looked up: only in terrain_dir."""
+        return TerrainFiles(self.terrain_dir, confined=True)
 
     @field_validator("upload_allow", mode="before")
     @classmethod

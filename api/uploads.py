@@ -87,7 +87,9 @@ class Uploader:
         from gcs_planner.mission import build_mission
         from gcs_planner.result import PlanResult
 
-        mission = await asyncio.to_thread(lambda: build_mission(PlanResult.from_dict(job.result)))
+        files = self.settings.terrain_files
+        mission = await asyncio.to_thread(
+            lambda: build_mission(PlanResult.from_dict(job.result, terrain_files=files)))
         key = request.endpoint.split(":", 1)[1]  # one transfer at a time per host:port
         lock = self._locks.setdefault(key, asyncio.Lock())
         started = time.monotonic()

@@ -231,7 +231,8 @@ def parse_scenario(data: Any, settings: Settings) -> Scenario:
     """A parsed body as a Scenario this service will plan, or InvalidInput with every issue."""
     numbers = check_numbers(data, settings)
     try:
-        scenario = Scenario.model_validate(data)
+        scenario = Scenario.model_validate(
+            data, context={"terrain_files": settings.terrain_files})
     except ValidationError as exc:
         raise InvalidInput(_merge(numbers, body_issues(exc))) from None
     except ScenarioError as exc:

@@ -60,7 +60,7 @@ def resolve_function(spec: str) -> Callable[..., Any]:
 
 
 def worker_main(conn: Connection, stop: Any, plan_function: str, nice: int,
-                progress_interval_s: float) -> None:
+                progress_interval_s: float, terrain_dir: str | None = None) -> None:
     """Entry point of a worker process."""
     for name in _THREAD_VARIABLES:
         os.environ.setdefault(name, "1")
@@ -69,10 +69,15 @@ def worker_main(conn: Connection, stop: Any, plan_function: str, nice: int,
         with contextlib.suppress(OSError):
             os.nice(nice)
     try:
+        from pathlib import Path
+
+        from gcs_planner.dem import TerrainFiles
         from gcs_planner.errors import GcsPlannerError
         from gcs_planner.scenario import Scenario
 
         plan = resolve_function(plan_function)
+        terrain_files = TerrainFiles(None if terrain_dir is None else Path(terrain_dir),
+                                     confined=True)
     except Exception as exc:
         conn.send(("broken", f"cannot load the planner {plan_function}: {exc}"))
         return
@@ -105,7 +110,7 @@ def worker_main(conn: Connection, stop: Any, plan_function: str, nice: int,
 
         try:
             try:
-                scenario = Scenario.from_dict(scenario_doc)
+                scenario = Scenario.from_dict(scenario_doc, terrain_files=terrain_files)
                 result = plan(scenario, progress=progress, should_stop=should_stop)
                 reply: tuple[Any, ...] = ("done", job_id, finite(result.to_dict()),
                                           last_progress)
@@ -151,8 +156,10 @@ class WorkerSlot:
     """One worker process and the asyncio side of its pipe."""
 
     def __init__(self, index: int, *, plan_function: str, nice: int, progress_interval_s: float,
-                 cancel_grace_s: float, start_timeout_s: float = 120.0) -> None:
+                 cancel_grace_s: float, start_timeout_s: float = 120.0,
+                 terrain_dir: str | None = None) -> None:
         self.index = index
+        self.terrain_dir = terrain_dir  # where the worker reads DEMs (Settings.terrain_dir)
         self.plan_function = plan_function
         self.nice = nice
         self.progress_interval_s = progress_interval_s
@@ -175,7 +182,8 @@ class WorkerSlot:
         self._stop = self._ctx.RawValue(ctypes.c_bool, False)
         process = self._ctx.Process(
             target=worker_main,
-            args=(child_end, self._stop, self.plan_function, self.nice, self.progress_interval_s),
+            args=(child_end, self._stop, self.plan_function, self.nice, self.progress_interval_s,
+                  self.terrain_dir),
             name=f"gcs-planner-worker-{self.index}",
             daemon=True,
         )

@@ -107,9 +107,9 @@ class TerrainFiles:
 
     ``confined`` (the service): only files under ``root``; an absolute path, a ``..`` component or
     a symlink anywhere on the way is refused (:class:`TerrainAccessError`) before anything is
-    opened."""
+    opened; with no ``root`` every file is refused (a service without a terrain directory)."""
 
-    root: Path
+    root: Path | None
     confined: bool = False
 
 
@@ -192,6 +192,9 @@ def locate(name: str, files: TerrainFiles | None) -> DemFile | None:
     it. Confined lookups check the name here (and the symlinks when the file is opened)."""
     if files is not None and files.confined:
         check_name(name)
+        if files.root is None:
+            raise TerrainAccessError("terrain.path: this service has no terrain directory, so "
+                                     "it reads no DEM files")
         return DemFile(files.root / name, name, confined_root=files.root)
     if not name or "\x00" in name or len(name) > MAX_PATH_CHARS:
         raise ScenarioError("terrain.path", "must be a file name of 1 to "
@@ -199,7 +202,7 @@ def locate(name: str, files: TerrainFiles | None) -> DemFile | None:
     path = Path(name).expanduser()
     if path.is_absolute():
         return DemFile(path, name)
-    if files is None:
+    if files is None or files.root is None:
         return None
     return DemFile((files.root / path).absolute(), name)
 

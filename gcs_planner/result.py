@@ -15,6 +15,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from gcs_planner.dem import TerrainFiles
 from gcs_planner.errors import ResultError
 from gcs_planner.scenario import Scenario, scenario_error_from
 
@@ -259,14 +260,16 @@ class PlanResult:
         return json.dumps(self.to_dict(), indent=indent)
 
     @classmethod
-    def from_dict(cls, doc: Any) -> PlanResult:
-        """A result read back from its document; ResultError names the offending field."""
+    def from_dict(cls, doc: Any, *, terrain_files: TerrainFiles | None = None) -> PlanResult:
+        """A result read back from its document; ResultError names the offending field.
+        ``terrain_files``: where its scenario's geotiff path is (Scenario.from_dict)."""
         if not isinstance(doc, dict):
             raise ResultError("a result document must be a JSON object")
         if doc.get("version") != 1:
             raise ResultError(f"version: unsupported result version {doc.get('version')!r}")
         try:
-            parsed = ResultDocument.model_validate(doc)
+            parsed = ResultDocument.model_validate(
+                doc, context=None if terrain_files is None else {"terrain_files": terrain_files})
         except ValidationError as exc:
             raise _result_error(exc) from None
         values = parsed.model_dump(mode="json", exclude={"input"})

@@ -121,6 +121,8 @@ def _job_response(record: JobRecord, status_code: int, *, replayed: bool = False
                                    ("ListUploads", "plan_uploads"), ("CancelJob", "cancel_plan"))
               }},
         **_AUTH, **_BODY, **_INVALID,
+        403: {"description": "A geotiff terrain.path leads outside the terrain directory "
+              "(absolute, `..`, a symlink), or the service has none (GCS_TERRAIN_DIR)."},
         409: {"description": "A request with this Idempotency-Key is still running."},
         503: {"description": "The queue is full (see Retry-After).",
               "headers": {"Retry-After": {"schema": {"type": "integer"},
@@ -137,7 +139,7 @@ async def submit_plan(request: Request, manager: ManagerDep, settings: SettingsD
     if kind == GEOJSON_MEDIA_TYPE:
         converter = geojson_converter()
         assert converter is not None
-        data = await asyncio.to_thread(converter, data)
+        data = await asyncio.to_thread(converter, data, terrain_files=settings.terrain_files)
     keys = Idempotency(store, settings)
     known = await keys.begin("plan", idempotency_key, data)
     if known is not None and known.resource is not None:
@@ -340,7 +342,9 @@ async def _mission(request: Request, job_id: str, manager: ManagerDep,
     result_doc = record.result
 
     def export() -> bytes:
-        return export_mission(build_mission(PlanResult.from_dict(result_doc)), format).encode()
+        terrain_files = request.app.state.settings.terrain_files
+        result = PlanResult.from_dict(result_doc, terrain_files=terrain_files)
+        return export_mission(build_mission(result), format).encode()
 
     body = await asyncio.to_thread(export)
     filename = f"{record.scenario_name or 'mission'}-{job_id[:8]}{SUFFIXES[format]}"
