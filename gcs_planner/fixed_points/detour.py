@@ -127,9 +127,12 @@ def _grid_path(free: BoolArray, src: int, dst: int, dx: float, dy: float) -> Int
     return np.array(order[::-1], dtype=np.int64)
 
 
-def _pull_taut(space: FreeSpace, free: BoolArray, raw: FloatArray) -> FloatArray:
+def _pull_taut(space: FreeSpace, free: BoolArray, raw: FloatArray, *,
+               chunk: int = 32) -> FloatArray:
     """Greedy line-of-sight shortcuts along the raster path ``raw`` (n, 2): from each kept
-    vertex, on to the farthest later vertex whose segment crosses only free nodes."""
+    vertex, on to the farthest later vertex whose segment crosses only free nodes (sampled at
+    the same parameters for all of them). The later vertices are looked at ``chunk`` at a time
+    from the far end: the first chunk with one in sight holds the farthest."""
     step = min(space.dx, space.dy) / 2
     kept = [0]
     n = len(raw)
@@ -139,11 +142,16 @@ def _pull_taut(space: FreeSpace, free: BoolArray, raw: FloatArray) -> FloatArray
         span = np.hypot(*(later - raw[k]).T)
         samples = math.ceil(float(span.max()) / step) + 1
         t = np.linspace(0.0, 1.0, samples)
-        pts = raw[k] + t[None, :, None] * (later - raw[k])[:, None, :]
-        i, j, _ = space.nodes(pts)
-        seen = np.asarray(free[j, i].all(axis=1))
-        seen[0] = True  # the next raster node is always in sight
-        kept.append(k + 1 + int(np.flatnonzero(seen).max()))
+        farthest = 0  # the next raster node is always in sight
+        for stop in range(len(later), 1, -chunk):
+            start = max(stop - chunk, 1)
+            pts = raw[k] + t[None, :, None] * (later[start:stop] - raw[k])[:, None, :]
+            i, j, _ = space.nodes(pts)
+            seen = np.flatnonzero(free[j, i].all(axis=1))
+            if seen.size:
+                farthest = start + int(seen.max())
+                break
+        kept.append(k + 1 + farthest)
     out: FloatArray = raw[kept]
     return out
 

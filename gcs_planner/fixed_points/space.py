@@ -92,6 +92,11 @@ class FreeSpace:
                                                          sampling=(self.dy, self.dx))
         return out
 
+    @cached_property
+    def sweeps(self) -> dict[tuple[float, float, float, float], _Sweep]:
+        """The sweeps made so far, by (a_x, a_y, b_x, b_y): a route asks the same ones again."""
+        return {}
+
     @property
     def open(self) -> bool:
         """No column of the map is blocked."""
@@ -131,6 +136,13 @@ def _monotone_sweep(space: FreeSpace, a: FloatArray, b: FloatArray) -> _Sweep:
     raster aligned with a -> b (cells sampled from the map's raster; off the map is blocked):
     column by column, a free run of cells across the column is reached when it holds a cell
     whose neighbour in the previous column was reached. Stops at b's column."""
+    key = (float(a[0]), float(a[1]), float(b[0]), float(b[1]))
+    if key not in space.sweeps:
+        space.sweeps[key] = _sweep(space, a, b)
+    return space.sweeps[key]
+
+
+def _sweep(space: FreeSpace, a: FloatArray, b: FloatArray) -> _Sweep:
     ny, nx = space.blocked.shape
     x1, y1 = space.x0 + (nx - 1) * space.dx, space.y0 + (ny - 1) * space.dy
     bounds = np.array([[space.x0, x1], [space.y0, y1], [0.0, 0.0]])
