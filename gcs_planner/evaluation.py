@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -259,6 +260,14 @@ class Problem:
         return Threats(self.threat_centre, reach, self.threat_vertical_weight,
                        self.threat_numerator, self.threat_offset, is_radar)
 
+    @cached_property
+    def packed(self) -> tuple[Any, Any, Any] | None:
+        """This problem as the compiled kernels read it (gcs_planner.kernels.pack); None: the
+        numpy functions evaluate it."""
+        from gcs_planner import kernels
+
+        return kernels.pack(self)
+
     @property
     def anchors(self) -> FloatArray:
         """The start, goal and fixed points (n, 3) from which the terrain clearance ramps up."""
@@ -376,7 +385,20 @@ def _flight_altitude(points: FloatArray, ground: FloatArray, n_waypoints: int) -
 
 
 def evaluate_paths(problem: Problem, paths: FloatArray) -> FloatArray:
-    """Global functions f1-f4, g1-g4 (eqs. 2-14) of whole paths ``(P, N_w, 3)`` -> ``(P, 8)``."""
+    """Global functions f1-f4, g1-g4 (eqs. 2-14) of whole paths ``(P, N_w, 3)`` -> ``(P, 8)``:
+    compiled (gcs_planner.kernels) where the problem has a packed form, else
+    :func:`evaluate_paths_numpy`."""
+    packed = problem.packed
+    if packed is None:
+        return evaluate_paths_numpy(problem, paths)
+    from gcs_planner.kernels import global_batch
+
+    out: FloatArray = global_batch(*packed, np.ascontiguousarray(paths, dtype=np.float64))
+    return out
+
+
+def evaluate_paths_numpy(problem: Problem, paths: FloatArray) -> FloatArray:
+    """:func:`evaluate_paths` in numpy, the reference of the compiled kernel."""
     paths = np.asarray(paths, dtype=np.float64)
     n_paths, n_w, _ = paths.shape
     nd = problem.n_dividing
@@ -405,6 +427,26 @@ def evaluate_paths(problem: Problem, paths: FloatArray) -> FloatArray:
 
 def evaluate_waypoints(problem: Problem, previous: FloatArray, candidates: FloatArray, *,
                        last: NDArray[np.bool_] | bool, n_waypoints: int) -> FloatArray:
+    """Local functions (eqs. 15-23) of groups of candidate waypoints, compiled where the
+    problem has a packed form; :func:`evaluate_waypoints_numpy` says what they are."""
+    packed = problem.packed
+    if packed is None:
+        return evaluate_waypoints_numpy(problem, previous, candidates, last=last,
+                                        n_waypoints=n_waypoints)
+    from gcs_planner.kernels import local_batch
+
+    one = candidates.ndim == 2
+    prev = np.ascontiguousarray(previous[None] if one else previous, dtype=np.float64)
+    cand = np.ascontiguousarray(candidates[None] if one else candidates, dtype=np.float64)
+    ends = np.zeros(cand.shape[0], dtype=np.bool_)
+    ends[np.flatnonzero(last)] = True
+    prev = np.ascontiguousarray(np.broadcast_to(prev, cand.shape))
+    out: FloatArray = local_batch(*packed, prev, cand, ends, n_waypoints)
+    return out[0] if one else out
+
+
+def evaluate_waypoints_numpy(problem: Problem, previous: FloatArray, candidates: FloatArray, *,
+                             last: NDArray[np.bool_] | bool, n_waypoints: int) -> FloatArray:
     """Local functions (eqs. 15-23) for groups of candidate waypoints: ``candidates`` (g, n, 3)
     (or (n, 3), one group), ``candidates[g, k]`` following ``previous[g, k]`` -> (g, n, 8).
 
@@ -414,8 +456,9 @@ def evaluate_waypoints(problem: Problem, previous: FloatArray, candidates: Float
     are laid on them too (end of §III.A), so that the local values of a path's waypoints add up
     to the global f2, f3, f4, g2, g3 and g4."""
     if candidates.ndim == 2:
-        one: FloatArray = evaluate_waypoints(problem, previous[None], candidates[None],
-                                             last=np.atleast_1d(last), n_waypoints=n_waypoints)[0]
+        one: FloatArray = evaluate_waypoints_numpy(
+            problem, previous[None], candidates[None], last=np.atleast_1d(last),
+            n_waypoints=n_waypoints)[0]
         return one
     goal = problem.goal
     nd = problem.n_dividing

@@ -17,7 +17,7 @@ from importlib.metadata import entry_points
 from gcs_planner.errors import GcsPlannerError
 
 #: Modules of gcs_planner.cli that add sub-commands, in the order --help lists them.
-COMMAND_MODULES = ("plan", "mission", "scenario", "experiment")
+COMMAND_MODULES = ("plan", "mission", "scenario", "experiment", "warmup")
 #: Entry point group of the commands other packages add (after the library's own).
 COMMAND_GROUP = "gcs_planner.commands"
 

@@ -165,6 +165,10 @@ def run_tasks(tasks: Sequence[Task], out_dir: str | Path, *, workers: int | None
                 bar.update()
 
         with single_threaded_blas():  # the spawned workers inherit it
+            if pending:  # compile (or load) the kernels once, before workers need them
+                from gcs_planner.kernels import warm_up
+
+                warm_up()
             if n_workers == 1 or len(pending) <= 1:
                 for task in pending:
                     store(run_task(payload_of(task)))

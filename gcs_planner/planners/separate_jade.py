@@ -7,16 +7,21 @@ paths are processed together, and the pairs (i, t) on one anti-diagonal i + t = 
 independent: the solver advances a whole anti-diagonal per array operation (``"wavefront"``),
 which computes exactly what the plain order does (``"sequential"``, kept for tests) with about
 N_w times fewer steps.
+
+Where the problem has a compiled form (gcs_planner.kernels), a whole generation is one compiled
+call in the plain order (``engine="numba"``, the default); the numpy schedules above are its
+reference and compute the same generations from the same random numbers.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs_planner.encoding import Encoding
+from gcs_planner.encoding import CartesianFrame, Encoding, RotatedFrame
 from gcs_planner.evaluation import (
     F1,
     F2,
@@ -34,6 +39,7 @@ from gcs_planner.planners.base import Population
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 Schedule = Literal["wavefront", "sequential"]
+Engine = Literal["numba", "numpy"]
 
 #: JADE constants (SPEC §2.8): adaptation rate c, q of the "q % best", spreads of CR and F.
 ADAPTATION_C = 0.1
@@ -91,13 +97,23 @@ class SeparateJADE:
 
     Paths are Cartesian (N_p, N_w, 3) with start and goal; the search runs on the encoded
     intermediate waypoints (N_p, N_w - 2, 3). ``fa_n_waypoints`` is the N_w of eq. (7) when this
-    solver plans one leg of a longer path."""
+    solver plans one leg of a longer path. ``engine`` (default: "numba" where the problem and
+    the encoding have a compiled form) chooses the compiled generation or the numpy
+    ``schedule``."""
 
     def __init__(self, problem: Problem, encoding: Encoding, *, n_waypoints: int,
                  population: int, generations: int, rng: np.random.Generator,
-                 fa_n_waypoints: int | None = None, schedule: Schedule = "wavefront") -> None:
+                 fa_n_waypoints: int | None = None, schedule: Schedule = "wavefront",
+                 engine: Engine | None = None) -> None:
         if population < 4:
             raise ValueError("population must be at least 4")
+        affine = _affine(encoding)
+        if engine is None:
+            engine = "numba" if problem.packed is not None and affine is not None else "numpy"
+        if engine == "numba" and (problem.packed is None or affine is None):
+            raise ValueError("this problem or encoding has no compiled form")
+        self.engine: Engine = engine
+        self._affine = affine
         self.problem = problem
         self.encoding = encoding
         self.n_w = n_waypoints
@@ -145,6 +161,8 @@ class SeparateJADE:
         self.fitness[0] = evaluate_waypoints(
             self.problem, self.points[0, :-2],
             self.points[0, 1:-1], last=self.is_last, n_waypoints=self.fa_n_w)
+        self.won[0] = False
+        self.tau = self.completed = 0
         return self.population(0)
 
     def step(self) -> Population:
@@ -152,6 +170,8 @@ class SeparateJADE:
         target = self.completed + 1
         if target > self.generations:
             raise RuntimeError("all generations have run")
+        if self.engine == "numba":
+            return self._compiled_step()
         if self.schedule == "sequential":
             for i in range(self.n_int):
                 self._advance(np.array([i]), np.array([target]))
@@ -163,6 +183,24 @@ class SeparateJADE:
                 self._advance(self.tau - t, t)
         self.completed = target
         return self.population(target)
+
+    def _compiled_step(self) -> Population:
+        """The next generation in one compiled call (kernels.jade_generation), on slot 0, from
+        the random numbers :meth:`_draw` draws."""
+        from gcs_planner.kernels import jade_generation, population_metrics
+
+        assert self._affine is not None and self.problem.packed is not None
+        normal = self.rng.standard_normal((self.n_int, self.n_pop))
+        uniform = self.rng.random((8, self.n_int, self.n_pop))
+        to_cartesian, origin = self._affine
+        jade_generation(*self.problem.packed, self.encoded[0], self.points[0], self.fitness[0],
+                        self.won[0], self.mu_cr, self.mu_f, normal, uniform,
+                        self._lower, self._upper, to_cartesian, origin, self.q_count,
+                        self.fa_n_w)
+        self.completed += 1
+        paths, metrics = population_metrics(self.points[0], self.fitness[0],
+                                            math.cos(self.problem.max_turn_rad))
+        return Population(paths, metrics)
 
     def _draw(self, t: int) -> None:
         """Draw generation t's random numbers for every waypoint index when the generation
@@ -247,11 +285,25 @@ class SeparateJADE:
             self.mu_cr[i] = (1 - c) * self.mu_cr[i] + c * mean_cr
             self.mu_f[i] = (1 - c) * self.mu_f[i] + c * lehmer_f
 
+    @property
+    def _lower(self) -> FloatArray:
+        return np.ascontiguousarray(self.encoding.lower, dtype=np.float64)
+
+    @property
+    def _upper(self) -> FloatArray:
+        return np.ascontiguousarray(self.encoding.upper, dtype=np.float64)
+
+    def encoded_generation(self, generation: int) -> FloatArray:
+        """The encoded intermediate waypoints (N_w - 2, N_p, 3) of ``generation``: the one
+        just completed (the numpy schedules keep the last few)."""
+        out: FloatArray = self.encoded[0 if self.engine == "numba" else generation % self.ring]
+        return out
+
     def population(self, generation: int) -> Population:
         """Generation ``generation``'s paths with their global evaluation. f2, f3, f4, g2, g3
         and g4 are the sums of the waypoints' local values (each against its predecessor in the
         same path, so the sums are the global functions); f1 and g1 need the true successors."""
-        slot = generation % self.ring
+        slot = 0 if self.engine == "numba" else generation % self.ring
         paths = self.points[slot].transpose(1, 0, 2).copy()
         metrics = self.fitness[slot].sum(axis=0)
         seg = paths[:, 1:] - paths[:, :-1]
@@ -260,3 +312,14 @@ class SeparateJADE:
         metrics[:, G1] = turn_violated(seg[:, :-1], seg[:, 1:], self.problem.max_turn_rad).sum(
             axis=1)
         return Population(paths, metrics)
+
+
+def _affine(encoding: Encoding) -> tuple[FloatArray, FloatArray] | None:
+    """(M, origin) with decode(e) = e @ M + origin, for the encodings the compiled generation
+    knows (the rotated frame, the Cartesian box); None for others."""
+    if isinstance(encoding, RotatedFrame):
+        return (np.ascontiguousarray(encoding._to_cartesian, dtype=np.float64),
+                np.ascontiguousarray(encoding.origin, dtype=np.float64))
+    if isinstance(encoding, CartesianFrame):
+        return np.eye(3), np.zeros(3)
+    return None

@@ -4,7 +4,7 @@ by the paper's per-generation selection."""
 import numpy as np
 
 from gcs_planner.evaluation import Preferences, Problem
-from gcs_planner.planners.base import Population, run_optimizer
+from gcs_planner.planners.base import Generational, MaxGenerations, Population, RunOutcome, run
 from gcs_planner.scenario import Scenario
 
 PROBLEM = Problem.from_scenario(Scenario.from_dict({
@@ -38,10 +38,14 @@ class Scripted:
         return self._population()
 
 
+def run_script(script: Scripted, generations: int) -> RunOutcome:
+    return run(Generational(script, PROBLEM, Preferences()), MaxGenerations(generations))
+
+
 def test_a_run_that_found_a_successful_path_returns_it_over_a_shorter_failing_one() -> None:
     # generation 1 has a success (f3 = 20 < 30); generation 2 a shorter path with f3 = 40
     script = Scripted([[metrics(1.4, 50, 1)], [metrics(1.2, 20)], [metrics(1.1, 40)]])
-    outcome = run_optimizer(script, PROBLEM, Preferences(), 2)
+    outcome = run_script(script, 2)
     assert outcome.best_path[1, 1] == 2.0  # generation 1's path
     assert outcome.history[-1]["radar"] == 20
 
@@ -51,6 +55,6 @@ def test_convergence_follows_the_papers_selection_which_is_unchanged() -> None:
     # meets every preference only at generation 2, when a shorter success appears
     script = Scripted([[metrics(1.4, 50, 1)], [metrics(1.1, 40), metrics(1.2, 20)],
                        [metrics(1.05, 25)]])
-    outcome = run_optimizer(script, PROBLEM, Preferences(), 2)
+    outcome = run_script(script, 2)
     assert outcome.convergence == {"constraints": 1, "primary": 1, "all": 2}
     assert outcome.history[0]["radar"] == 20  # the returned path was a success already

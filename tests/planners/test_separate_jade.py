@@ -19,20 +19,23 @@ from gcs_planner.result import PlanResult
 SMALL = load_scenario(SCENARIOS / "paper-15.json").with_planner(generations=30)
 
 
-def solver(scenario_name: str, schedule: str, seed: int = 3, generations: int = 25) -> SeparateJADE:
+def solver(scenario_name: str, schedule: str, seed: int = 3, generations: int = 25,
+           engine: str | None = None) -> SeparateJADE:
+    """The numpy schedules unless ``engine`` says otherwise (None: the default, compiled)."""
     scenario = load_scenario(SCENARIOS / f"{scenario_name}.json")
     problem = Problem.from_scenario(scenario)
     s = scenario.planner
     frame = RotatedFrame(problem.start, problem.goal, problem.bounds, s.waypoints)
     return SeparateJADE(problem, frame, n_waypoints=s.waypoints, population=s.population,
                         generations=generations, rng=np.random.default_rng(seed),
-                        schedule=schedule)  # type: ignore[arg-type]
+                        schedule=schedule, engine=engine)  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("name", ["paper-30", "flank-30"])
 def test_the_wavefront_schedule_evolves_exactly_the_paths_the_plain_loop_order_does(
         name: str) -> None:
-    fast, plain = solver(name, "wavefront"), solver(name, "sequential")
+    fast, plain = solver(name, "wavefront", engine="numpy"), solver(name, "sequential",
+                                                                     engine="numpy")
     for a, b in zip([fast.initialize()] + [fast.step() for _ in range(25)],
                     [plain.initialize()] + [plain.step() for _ in range(25)], strict=True):
         np.testing.assert_array_equal(a.paths, b.paths)
@@ -42,8 +45,9 @@ def test_the_wavefront_schedule_evolves_exactly_the_paths_the_plain_loop_order_d
     np.testing.assert_array_equal(fast.mu_f, plain.mu_f)
 
 
-def test_the_population_metrics_are_the_global_functions_of_its_paths() -> None:
-    jade = solver("paper-60", "wavefront")
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_the_population_metrics_are_the_global_functions_of_its_paths(engine: str) -> None:
+    jade = solver("paper-60", "wavefront", engine=engine)
     jade.initialize()
     for _ in range(10):
         pop = jade.step()
@@ -51,12 +55,13 @@ def test_the_population_metrics_are_the_global_functions_of_its_paths() -> None:
                                rtol=1e-12, atol=1e-12)
 
 
-def test_waypoints_stay_inside_their_boxes_of_the_external_restriction() -> None:
-    jade = solver("paper-60", "wavefront")
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_waypoints_stay_inside_their_boxes_of_the_external_restriction(engine: str) -> None:
+    jade = solver("paper-60", "wavefront", engine=engine)
     jade.initialize()
     for _ in range(20):
         jade.step()
-    enc = jade.encoded[20 % jade.ring]  # (N_w - 2, N_p, 3)
+    enc = jade.encoded_generation(20)  # (N_w - 2, N_p, 3)
     assert np.all(enc >= jade.encoding.lower[:, None, :])
     assert np.all(enc <= jade.encoding.upper[:, None, :])
 
