@@ -30,14 +30,11 @@ import contextlib
 import math
 import os
 import weakref
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
-
-if TYPE_CHECKING:
-    from gcs_planner.evaluation import Problem
 
 FloatArray = NDArray[np.float64]
 
@@ -109,9 +106,9 @@ def _pack_terrain(terrain: Any) -> tuple[int, FloatArray, FloatArray, FloatArray
     return None
 
 
-def pack(problem: Problem) -> tuple[Any, Any, Any] | None:
-    """The arrays the kernels read for ``problem``: (terrain, threats, limits), or None when
-    the kernels are off or its terrain has no packed form.
+def pack(problem: Any) -> tuple[Any, Any, Any] | None:
+    """The arrays the kernels read for an evaluation.Problem: (terrain, threats, limits), or
+    None when the kernels are off or its terrain has no packed form.
 
     limits = (spec, anchors (n, 2), terrain-exempt path indices); spec holds, at the offsets
     named ``S_*``: N_d, cos(theta_max), alpha, beta, the terrain clearance, its ramp s, whether
@@ -173,25 +170,27 @@ def pack_threats(th: Any) -> tuple[Any, ...]:
 
 
 
-@njit(cache=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, error_model="numpy")
 def point_heights(kind: int, tsc: FloatArray, ttab: FloatArray, txs: FloatArray,
                   tys: FloatArray, pts: FloatArray,
                   out: FloatArray) -> None:  # pragma: no cover - compiled
     """map(x, y) under points (m, 3) into ``out`` (m,), clamped into a grid's extent as
-    Terrain.height_clamped (the Shekel sum vectorised: its order, and last bits, are not
-    numpy's)."""
+    Terrain.height_clamped. Eq. (26) is summed peak by peak for all points at once (a loop the
+    compiler vectorises over the points), each point's terms in the peaks' order, so the sum
+    is the same on every CPU."""
     m = pts.shape[0]
     if kind == SHEKEL:
         a1, a2, c = ttab[0], ttab[1], ttab[2]
         scale, offset = tsc[0], tsc[1]
         for i in range(m):
-            x, y = pts[i, 0], pts[i, 1]
-            total = 0.0
-            for k in range(a1.shape[0]):
-                dx = x - a1[k]
-                dy = y - a2[k]
-                total += scale / (dx * dx + dy * dy + c[k])
-            out[i] = total + offset
+            out[i] = 0.0
+        for k in range(a1.shape[0]):
+            for i in range(m):
+                dx = pts[i, 0] - a1[k]
+                dy = pts[i, 1] - a2[k]
+                out[i] += scale / (dx * dx + dy * dy + c[k])
+        for i in range(m):
+            out[i] += offset
     elif kind == GRID:
         nx, ny = txs.shape[0], tys.shape[0]
         for i in range(m):
@@ -650,42 +649,3 @@ def population_metrics(points: FloatArray, fitness: FloatArray,
         metrics[j, 0] = length / math.sqrt(fx * fx + fy * fy + fz * fz)
         metrics[j, 4] = turns
     return paths, metrics
-
-
-# ---------------------------------------------------------------------------------------------
-# the cache
-
-
-def warm_up() -> tuple[float, str]:
-    """Compile every kernel for the argument types the planners use (one set for every terrain
-    kind), or load them from the cache; returns (seconds, the cache directory). Run after an
-    install (``gcs-planner warmup``); a plan does it on first use otherwise."""
-    import time
-
-    from gcs_planner.encoding import RotatedFrame
-    from gcs_planner.evaluation import Problem, evaluate_paths, evaluate_waypoints
-    from gcs_planner.planners.separate_jade import SeparateJADE
-    from gcs_planner.scenario import Scenario
-
-    t0 = time.perf_counter()
-    problem = Problem.from_scenario(Scenario.from_dict({
-        "bounds": {"x": [0, 4], "y": [0, 4]}, "terrain": {"kind": "flat", "height": 0.0},
-        "start": [0.5, 0.5], "goal": [3.5, 3.5], "missiles": [{"at": [2.0, 2.0]}],
-        "radars": [{"at": [2.0, 2.0]}]}))
-    if problem.packed is None:
-        return time.perf_counter() - t0, ""
-    frame = RotatedFrame(problem.start, problem.goal, problem.bounds, 4)
-    jade = SeparateJADE(problem, frame, n_waypoints=4, population=4, generations=1,
-                        rng=np.random.default_rng(0))
-    pop = jade.initialize()
-    jade.step()
-    evaluate_paths(problem, pop.paths)
-    evaluate_waypoints(problem, pop.paths[:, :2], pop.paths[:, 1:3], last=np.array([False, True]),
-                       n_waypoints=4)
-    cache = getattr(getattr(global_batch, "_cache", None), "cache_path", "")
-    return time.perf_counter() - t0, str(cache)
-
-
-if __name__ == "__main__":  # python -m gcs_planner.kernels: fill the cache
-    seconds, where = warm_up()
-    print(f"kernels ready in {seconds:.1f} s (cache: {where or 'off'})")

@@ -15,7 +15,7 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gcs_planner.kernels import warm_up
+    from gcs_planner.planners.separate_jade import warm_up
 
     seconds, where = warm_up()
     print(f"kernels ready in {seconds:.1f} s (cache: {where or 'kernels off'})")

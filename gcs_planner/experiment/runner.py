@@ -166,7 +166,7 @@ def run_tasks(tasks: Sequence[Task], out_dir: str | Path, *, workers: int | None
 
         with single_threaded_blas():  # the spawned workers inherit it
             if pending:  # compile (or load) the kernels once, before workers need them
-                from gcs_planner.kernels import warm_up
+                from gcs_planner.planners.separate_jade import warm_up
 
                 warm_up()
             if n_workers == 1 or len(pending) <= 1:

@@ -323,3 +323,31 @@ def _affine(encoding: Encoding) -> tuple[FloatArray, FloatArray] | None:
     if isinstance(encoding, CartesianFrame):
         return np.eye(3), np.zeros(3)
     return None
+
+
+def warm_up() -> tuple[float, str]:
+    """Compile the kernels (gcs_planner.kernels) for the argument types the planners use (one
+    set for every terrain kind), or load them from numba's cache; returns (seconds, the cache
+    directory, empty when the kernels are off). ``gcs-planner warmup`` runs it after an
+    install; a plan does it on first use otherwise."""
+    import time
+
+    from gcs_planner import kernels
+    from gcs_planner.evaluation import evaluate_paths
+    from gcs_planner.scenario import Scenario
+
+    t0 = time.perf_counter()
+    problem = Problem.from_scenario(Scenario.from_dict({
+        "bounds": {"x": [0, 4], "y": [0, 4]}, "terrain": {"kind": "flat", "height": 0.0},
+        "start": [0.5, 0.5], "goal": [3.5, 3.5], "missiles": [{"at": [2.0, 2.0]}],
+        "radars": [{"at": [2.0, 2.0]}]}))
+    if problem.packed is None:
+        return time.perf_counter() - t0, ""
+    frame = RotatedFrame(problem.start, problem.goal, problem.bounds, 4)
+    jade = SeparateJADE(problem, frame, n_waypoints=4, population=4, generations=1,
+                        rng=np.random.default_rng(0))
+    pop = jade.initialize()  # the local functions
+    jade.step()  # a generation
+    evaluate_paths(problem, pop.paths)  # the global functions
+    cache = getattr(getattr(kernels.global_batch, "_cache", None), "cache_path", "")
+    return time.perf_counter() - t0, str(cache)
