@@ -6,9 +6,9 @@ limits.clearance), time, PLR, the least margins kept.
 
 A scenario NAME is a file under scenarios/ (or a path); ``NAME@default`` is that file with the
 default limits (60 deg, clearance 0.1 / 0.05: the paper's files set 75 deg and no clearance).
-The default set is issue 12's acceptance: paper-7..120@default, flank-*, crowded-*, the wall
-scenarios (unions of many zones), vias, and the two scenarios where no flyable path exists
-(enclosed-goal, start-in-zone), whose reason must come fast.
+The default set: paper-7..120@default, flank-*, crowded-*, the wall scenarios (unions of many
+zones), vias, and the two scenarios where no flyable path exists (enclosed-goal, start-in-zone),
+whose reason must come fast.
 
 Wall time is the plan's own ``elapsed_s``; CPU time the process time of the ``plan()`` call (on a
 shared machine wall time is pessimistic). The machine's speed is measured in the same run as a

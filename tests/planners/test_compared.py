@@ -17,6 +17,7 @@ from gcs_planner.planners.compared import (
     parameter,
     priority_order,
 )
+from gcs_planner.scenario import Scenario
 
 #: scenarios/example.json (3 missiles) with 5 waypoints: small enough for every planner
 EXAMPLE = load_scenario(SCENARIOS / "example.json").with_planner(waypoints=5)
@@ -117,3 +118,21 @@ def test_every_setting_in_the_parameter_table_has_a_source() -> None:
     assert SPECS["D"].population == SPECS["E"].population == 10
     with pytest.raises(KeyError):
         parameter("A", "nonsense")
+
+
+@pytest.mark.parametrize("name", ["ga-besada", "umda-rotated", "de-rand-1-bin", "jade-whole"])
+def test_a_compared_planner_scores_its_paths_with_the_scenarios_clearance(name: str) -> None:
+    # a kill zone's clearance widens it in eqs. (3)-(4): the same path scores more kill risk, and
+    # the result's metrics and verification are those of the model with the clearance
+    doc = EXAMPLE.model_dump(mode="json")
+    doc["limits"]["clearance"] = {"terrain": 0.1, "zones": 0.3}
+    wide = Scenario.from_dict(doc).with_planner(algorithm=name, generations=5, seed=9)
+    result = plan(wide)
+    path = np.array(result.path)
+    with_clearance = evaluate_paths(Problem.from_scenario(wide), path[None])[0]
+    np.testing.assert_allclose(list(result.metrics.values()), with_clearance, rtol=1e-12)
+    assert result.verification is not None
+    assert result.verification["required_zone_clearance"] == 0.3
+    doc["limits"]["clearance"] = {"terrain": 0.0, "zones": 0.0}
+    bare = evaluate_paths(Problem.from_scenario(Scenario.from_dict(doc)), path[None])[0]
+    assert with_clearance[1] >= bare[1]  # PKill: the widened zones reach farther
