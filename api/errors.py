@@ -27,6 +27,7 @@ from gcs_planner.errors import (
     GcsPlannerError,
     LinkError,
     MissionError,
+    NotFlyable,
     PlanningError,
     ResultError,
     ScenarioError,
@@ -154,6 +155,7 @@ STATUS_BY_ERROR: tuple[tuple[type[BaseException], int], ...] = (
     (TerrainAccessError, 403),
     (JobNotFoundError, 404),
     (JobNotReadyError, 409),
+    (NotFlyable, 409),
     (ConflictError, 409),
     (MissionError, 409),
     (ScenarioError, 422),
@@ -208,6 +210,9 @@ def error_response(error: BaseException, instance: str | None = None) -> JSONRes
     if isinstance(error, ScenarioError):
         found = issue(loc_of(error.field), error.message, "scenario")
         return problem(422, str(error), instance=instance, errors=[found])
+    if isinstance(error, NotFlyable):  # the headline in detail, every reason beside it
+        return problem(409, str(error), instance=instance,
+                       extra={"unflyable_reasons": error.reasons})
     status = status_for(error)
     headers: dict[str, str] = {}
     if isinstance(error, QueueFullError):

@@ -107,6 +107,9 @@ class UploadRequest(BaseModel):
     )
     retries: int | None = Field(None, ge=0, le=20, description="Resends per message (default: "
                                 "the service's GCS_UPLOAD_RETRIES).")
+    force: bool = Field(False, description="Upload even a result that is not flyable (SPEC §3) "
+                        "or whose scenario gives no geo origin; without it such an upload is "
+                        "refused with 409 naming what fails. The record keeps `forced`.")
 
     @field_validator("endpoint")
     @classmethod
@@ -134,6 +137,10 @@ class UploadResult(BaseModel):
     partial: bool = Field(False, description="The vehicle may now hold part of a mission.")
     error: str | None = Field(None, description="Why it failed (one line).")
     elapsed_s: float = Field(description="Wall time of the transfer, seconds.")
+    forced: bool = Field(False, description="Sent on request (`force`) although the result "
+                         "was not flyable or had no geo origin.")
+    forced_reasons: list[str] = Field(default_factory=list, description="What was not "
+                                      "flyable then (empty unless forced).")
 
     @classmethod
     def of(cls, record: UploadRecord) -> UploadResult:

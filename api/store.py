@@ -64,6 +64,9 @@ class UploadRecord:
     partial: bool = False
     error: str | None = None
     elapsed_s: float = 0.0
+    #: sent although the result was not flyable (SPEC §6: only on request), and why not
+    forced: bool = False
+    forced_reasons: list[str] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -173,7 +176,9 @@ CREATE TABLE IF NOT EXISTS uploads (
     items INTEGER NOT NULL,
     partial INTEGER NOT NULL,
     error TEXT,
-    elapsed_s REAL NOT NULL
+    elapsed_s REAL NOT NULL,
+    forced INTEGER NOT NULL DEFAULT 0,
+    forced_reasons TEXT
 );
 CREATE INDEX IF NOT EXISTS uploads_job ON uploads (job_id, created_at);
 CREATE TABLE IF NOT EXISTS idempotency (
@@ -222,6 +227,12 @@ class SqliteJobStore:
                         f"{path}: job store schema version {row[0]}, this service reads "
                         f"{SCHEMA_VERSION}"
                     )
+                # a store made before uploads recorded whether they were forced
+                columns = {r[1] for r in self._db.execute("PRAGMA table_info(uploads)")}
+                for column, kind in (("forced", "INTEGER NOT NULL DEFAULT 0"),
+                                     ("forced_reasons", "TEXT")):
+                    if column not in columns:
+                        self._db.execute(f"ALTER TABLE uploads ADD COLUMN {column} {kind}")
         except sqlite3.Error as exc:
             raise StoreError(f"cannot open the job store {path}: {exc}") from None
 
@@ -404,7 +415,8 @@ class SqliteJobStore:
     # -- uploads --------------------------------------------------------------------------------
     def add_upload(self, upload: UploadRecord) -> None:
         names = [f.name for f in fields(upload)]
-        values = [getattr(upload, name) for name in names]
+        values = [json.dumps(getattr(upload, name)) if name == "forced_reasons"
+                  else getattr(upload, name) for name in names]
         try:
             with self._transaction():
                 self._db.execute(
@@ -424,6 +436,8 @@ class SqliteJobStore:
             values = dict(zip(row.keys(), tuple(row), strict=True))
             values["verify"] = bool(values["verify"])
             values["partial"] = bool(values["partial"])
+            values["forced"] = bool(values["forced"])
+            values["forced_reasons"] = json.loads(values["forced_reasons"] or "[]")
             if values["verified"] is not None:
                 values["verified"] = bool(values["verified"])
             out.append(UploadRecord(**values))

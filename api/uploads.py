@@ -84,12 +84,15 @@ class Uploader:
         self.check(request.endpoint)
         if job.result is None:
             raise JobNotReadyError(f"job {job.id} is {job.status} and has no result to upload")
+        from gcs_planner.flyability import check_upload
         from gcs_planner.mission import build_mission
         from gcs_planner.result import PlanResult
 
-        files = self.settings.terrain_files
-        mission = await asyncio.to_thread(
-            lambda: build_mission(PlanResult.from_dict(job.result, terrain_files=files)))
+        result = await asyncio.to_thread(
+            lambda: PlanResult.from_dict(job.result, terrain_files=self.settings.terrain_files))
+        # SPEC §6: refused (NotFlyable, 409) unless forced; nothing is sent or recorded then
+        forced = await asyncio.to_thread(check_upload, result, force=request.force)
+        mission = await asyncio.to_thread(build_mission, result)
         key = request.endpoint.split(":", 1)[1]  # one transfer at a time per host:port
         lock = self._locks.setdefault(key, asyncio.Lock())
         started = time.monotonic()
@@ -104,6 +107,7 @@ class Uploader:
             endpoint=request.endpoint, verify=request.verify,
             status="succeeded" if error is None else "failed",
             elapsed_s=round(time.monotonic() - started, 3),
+            forced=bool(forced), forced_reasons=forced,
             **{"items": len(mission.items),
                **(_outcome_fields(outcome, request) if outcome is not None
                   else _error_fields(error, request))},

@@ -336,21 +336,28 @@ async def _mission(request: Request, job_id: str, manager: ManagerDep,
     record, _ = await manager.get(job_id)
     if record.result is None:
         raise JobNotReadyError(f"job {job_id} is {record.status} and has no result")
+    from gcs_planner.flyability import annotate_export, upload_refusal
     from gcs_planner.mission import MEDIA_TYPES, SUFFIXES, build_mission, export_mission
     from gcs_planner.result import PlanResult
 
     result_doc = record.result
 
-    def export() -> bytes:
+    def export() -> tuple[bytes, list[str]]:
+        # a mission that is not flyable is exported all the same, but says so (SPEC §6)
         terrain_files = request.app.state.settings.terrain_files
         result = PlanResult.from_dict(result_doc, terrain_files=terrain_files)
-        return export_mission(build_mission(result), format).encode()
+        reasons = upload_refusal(result)
+        text = export_mission(build_mission(result), format)
+        return annotate_export(text, format, reasons).encode(), reasons
 
-    body = await asyncio.to_thread(export)
+    body, reasons = await asyncio.to_thread(export)
     filename = f"{record.scenario_name or 'mission'}-{job_id[:8]}{SUFFIXES[format]}"
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in filename)
-    return conditional(request, body, MEDIA_TYPES[format],
-                       {"Content-Disposition": f'attachment; filename="{safe}"'})
+    headers = {"Content-Disposition": f'attachment; filename="{safe}"',
+               "X-Flyable": "false" if reasons else "true"}
+    if reasons:
+        headers["X-Unflyable-Reason"] = reasons[0].encode("ascii", "replace").decode()
+    return conditional(request, body, MEDIA_TYPES[format], headers)
 
 
 @router.get(
@@ -358,8 +365,14 @@ async def _mission(request: Request, job_id: str, manager: ManagerDep,
     summary="Export the job's mission",
     responses={
         200: {"description": "The mission (SPEC §4) in the chosen format: items and qgc "
-                             "JSON, wpl text, GeoJSON, KML.", "content": _MISSION_CONTENT,
-              **_CONDITIONAL[200]},
+                             "JSON, wpl text, GeoJSON, KML. `X-Flyable: false` (and "
+                             "`X-Unflyable-Reason`, the headline) when the result is not "
+                             "flyable or gives no geo origin; .plan and GeoJSON then also "
+                             "carry `gcsPlannerSafety`, KML a description.",
+              "content": _MISSION_CONTENT, **_CONDITIONAL[200],
+              "headers": {"X-Flyable": {"schema": {"type": "string", "enum": ["true", "false"]},
+                                        "description": "Whether the mission may be flown "
+                                        "(uploads refuse it without force when false)."}}},
         304: _CONDITIONAL[304], **_AUTH, **_NOT_FOUND, **_INVALID,
         409: {"description": "The job has no result (yet), or its mission cannot be built."},
     },
@@ -412,8 +425,11 @@ def parse_upload(raw: bytes) -> UploadRequest:
         **_AUTH,
         403: {"description": "The endpoint is not in the allow-list (GCS_UPLOAD_ALLOW)."},
         **_NOT_FOUND,
-        409: {"description": "The job has no result (yet), or a request with this "
-                             "Idempotency-Key is still running."},
+        409: {"description": "The job has no result (yet), a request with this "
+                             "Idempotency-Key is still running, or the result is not flyable "
+                             "(SPEC §3) or gives no geo origin and `force` is not set: `detail` "
+                             "names what fails (which zone, which clearance, where), "
+                             "`unflyable_reasons` lists every reason."},
         **_BODY, **_INVALID,
         502: {"description": "The vehicle refused the mission or the link failed; `upload` is "
                              "the recorded outcome."},

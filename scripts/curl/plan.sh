@@ -1,8 +1,12 @@
 #!/usr/bin/env bash
 # Usage: plan.sh SCENARIO.json
 # Submit a scenario to the planning service, follow its progress (Server-Sent Events) on stderr,
-# and print the summary. The first line of stdout is "job ID STATUS". Exit 0 when the job
-# succeeded. Environment: GCS_URL (default http://127.0.0.1:8000), GCS_API_KEY.
+# and print the summary: whether the path is flyable (SPEC §3) and, if not, why (which zone,
+# which clearance, where). The first line of stdout is "job ID STATUS".
+# Exit status: 0 the job succeeded and its path is flyable; 1 the service answered with an
+# error; 2 bad usage, or the service cannot be reached; 3 the job succeeded but its path is not
+# flyable; 4 the job did not succeed (failed, interrupted or cancelled).
+# Environment: GCS_URL (default http://127.0.0.1:8000), GCS_API_KEY.
 set -euo pipefail
 . "$(dirname "$0")/common.sh"
 if [ $# -ne 1 ] || [ ! -r "$1" ]; then
@@ -40,10 +44,27 @@ done < <(curl -sS -N "${auth[@]}" -H 'Accept: text/event-stream' "$GCS_URL/plan/
 
 request GET "/plan/$id"
 [ "$status" = 200 ] || fail
-json '"\n".join(["job %s %s" % (d["id"], d["status"])] + ([
-    "scenario  %s (%s, seed %s)" % (d["result"]["scenario"], d["result"]["algorithm"], d["result"]["seed"]),
-    "success   %s   feasible %s%s" % (d["result"]["success"], d["result"]["feasible"], "   (stopped early)" if d["result"].get("stopped_early") else ""),
-    "metrics   " + "  ".join("%s=%.4g" % (k, v) for k, v in d["result"]["metrics"].items() if v is not None),
-    "path      %d points, planned in %.2f s" % (len(d["result"]["path"]), d["result"]["elapsed_s"]),
-] if d["result"] else []) + (["error     " + d["error"]] if d["error"] else []))' < "$body_file"
-[ "$(json 'd["status"]' < "$body_file")" = succeeded ]
+json '"\n".join(["job %s %s" % (d["id"], d["status"])] + ((lambda r, v, m: [
+    "scenario  %s (%s, seed %s)" % (r["scenario"], r["algorithm"], r["seed"]),
+    "success   %s   feasible %s%s" % (r["success"], r["feasible"], "   (stopped early)" if r.get("stopped_early") else ""),
+    "metrics   " + "  ".join("%s=%.4g" % (k, x) for k, x in r["metrics"].items() if x is not None),
+    "path      %d points, planned in %.2f s" % (len(r["path"]), r["elapsed_s"]),
+] + ([
+    "zones     " + ("no kill zones" if v.get("kill_zone_clearance") is None else "%s from kill zone %s (%s), required %s" % (
+        m.get("kill_zone_clearance") is not None and "%.2f m" % m["kill_zone_clearance"] or "%.4g" % v["kill_zone_clearance"],
+        v.get("nearest_missile"), v.get("nearest_missile_shape"),
+        m.get("required_zone_clearance") is not None and "%.2f m" % m["required_zone_clearance"] or "%.4g" % v.get("required_zone_clearance", 0))),
+    "terrain   %s above the ground, margin %s" % (
+        m.get("terrain_clearance") is not None and "%.2f m" % m["terrain_clearance"] or "%.4g" % v.get("terrain_clearance", 0),
+        m.get("terrain_margin") is not None and "%.2f m" % m["terrain_margin"] or "%.4g" % v.get("terrain_margin", 0)),
+] if v else []) + (["flyable   yes"] if r.get("flyable") else
+    ["flyable   NO: " + ((r.get("unflyable_reasons") or ["not assessed"])[0])] + ["          " + x for x in (r.get("unflyable_reasons") or [])[1:]])
+)(d["result"], d["result"].get("verification") or {}, (d["result"].get("verification") or {}).get("metres") or {}) if d["result"] else []) + (["error     " + d["error"]] if d["error"] else []))' < "$body_file"
+case "$(json 'd["status"]' < "$body_file")" in
+  succeeded)
+    [ "$(json 'bool(d["result"] and d["result"].get("flyable"))' < "$body_file")" = true ] || {
+      echo "$(basename "$0"): not flyable: $(json '(d["result"].get("unflyable_reasons") or ["not assessed"])[0]' < "$body_file")" >&2
+      exit 3
+    } ;;
+  *) exit 4 ;;
+esac

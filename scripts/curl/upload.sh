@@ -1,21 +1,33 @@
 #!/usr/bin/env bash
-# Usage: upload.sh ID ENDPOINT [--no-verify]
+# Usage: upload.sh ID ENDPOINT [--no-verify] [--force]
 # Upload a finished job's mission over MAVLink (e.g. ENDPOINT udpout:127.0.0.1:14550), read it
 # back and compare unless --no-verify, and print the recorded outcome. Exit 0 when the vehicle
-# accepted (and the read-back matched). Environment: GCS_URL, GCS_API_KEY.
+# accepted (and the read-back matched). A result that is not flyable (or has no geo origin) is
+# refused (HTTP 409 naming what fails, exit 3) unless --force. Environment: GCS_URL, GCS_API_KEY.
 set -euo pipefail
 . "$(dirname "$0")/common.sh"
-if [ $# -lt 2 ] || [ $# -gt 3 ] || { [ $# -eq 3 ] && [ "$3" != --no-verify ]; }; then
-  echo "usage: $(basename "$0") ID ENDPOINT [--no-verify]" >&2
-  exit 2
-fi
-verify=true
-[ $# -eq 3 ] && verify=false
-request POST "/plan/$1/upload" -H 'Content-Type: application/json' \
-  --data-binary "{\"endpoint\": \"$2\", \"verify\": $verify}"
+usage() { echo "usage: $(basename "$0") ID ENDPOINT [--no-verify] [--force]" >&2; exit 2; }
+[ $# -ge 2 ] || usage
+id=$1 endpoint=$2 verify=true force=false
+shift 2
+for option in "$@"; do
+  case $option in
+    --no-verify) verify=false ;;
+    --force) force=true ;;
+    *) usage ;;
+  esac
+done
+request POST "/plan/$id/upload" -H 'Content-Type: application/json' \
+  --data-binary "{\"endpoint\": \"$endpoint\", \"verify\": $verify, \"force\": $force}"
 case $status in
+  409)
+    if [ "$(json 'bool(d.get("unflyable_reasons"))' < "$body_file")" = true ]; then
+      echo "$(basename "$0"): refused, $(json 'd["detail"]' < "$body_file")" >&2
+      exit 3
+    fi
+    fail ;;
   200|502|504)
-    json '(lambda d: "upload %s %s: %s, %d items, %s%s" % (d["id"], d["status"], d["ack"] or "no ACK", d["items"], {True: "verified", False: "NOT verified", None: "not verified (not asked)"}[d["verified"]], ("\nerror: " + d["error"] + ("  (the vehicle may hold a partial mission)" if d["partial"] else "")) if d["error"] else ""))(d.get("upload", d))' < "$body_file"
+    json '(lambda d: "upload %s %s: %s, %d items, %s%s%s" % (d["id"], d["status"], d["ack"] or "no ACK", d["items"], {True: "verified", False: "NOT verified", None: "not verified (not asked)"}[d["verified"]], ("\nerror: " + d["error"] + ("  (the vehicle may hold a partial mission)" if d["partial"] else "")) if d["error"] else "", "".join("\nforced although: " + r for r in d.get("forced_reasons") or [])))(d.get("upload", d))' < "$body_file"
     [ "$status" = 200 ] ;;
   *) fail ;;
 esac

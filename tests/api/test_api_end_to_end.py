@@ -39,11 +39,16 @@ def test_paper_30_is_planned_exported_and_uploaded_with_the_curl_scripts(
         upload_timeout_s=3,  # a busy CI machine may be slow to answer the first heartbeat
     ).start(timeout=90)
 
-    planned = run_script(service, "plan.sh", str(ROOT / "scenarios" / "paper-30.json"))
+    # paper-30 (no geo origin, the paper's model) plans successfully but is not flyable
+    planned = run_script(service, "plan.sh", str(ROOT / "scenarios" / "paper-30.json"),
+                         check=False)
     first, *summary = planned.stdout.splitlines()
     _, job_id, status = first.split()
     assert status == "succeeded"
     assert any(line.startswith("success   True") for line in summary), planned.stdout
+    assert planned.returncode == 3, planned.stderr
+    assert any(line.startswith("flyable   NO: ") for line in summary), planned.stdout
+    assert "plan.sh: not flyable: " in planned.stderr
     assert "generation 100/100" in planned.stderr
 
     for fmt in ("items", "qgc", "wpl", "geojson", "kml"):
@@ -58,17 +63,23 @@ def test_paper_30_is_planned_exported_and_uploaded_with_the_curl_scripts(
             assert "<kml" in text
     assert len(json.loads((tmp_path / "mission.items").read_text())) == 14  # home, takeoff, 11, RTL
 
-    uploaded = run_script(service, "upload.sh", job_id, f"udpout:127.0.0.1:{mock_port}")
+    unforced = run_script(service, "upload.sh", job_id, f"udpout:127.0.0.1:{mock_port}",
+                          check=False)
+    assert unforced.returncode == 3 and "refused, not flyable: " in unforced.stderr
+    uploaded = run_script(service, "upload.sh", job_id, f"udpout:127.0.0.1:{mock_port}",
+                          "--force")
     assert "succeeded: MAV_MISSION_ACCEPTED, 14 items, verified" in uploaded.stdout
+    assert "forced although: " in uploaded.stdout
 
     refused = run_script(service, "upload.sh", job_id, f"udpout:10.255.0.1:{mock_port}",
-                         check=False)
+                         "--force", check=False)
     assert refused.returncode == 1 and "HTTP 403" in refused.stderr
 
     with service.client() as http:
         (record,) = http.get(f"/plan/{job_id}/uploads").json()["uploads"]
         assert record["status"] == "succeeded" and record["verified"] is True
         assert record["ack"] == "MAV_MISSION_ACCEPTED" and record["items"] == 14
+        assert record["forced"] is True and record["forced_reasons"]
 
         long_run = paper("paper-30")
         long_run["planner"]["generations"] = 2000

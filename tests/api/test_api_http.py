@@ -197,8 +197,9 @@ def test_a_refused_submission_leaves_its_key_free_for_the_corrected_one(client: 
 def test_the_same_idempotency_key_replays_an_upload_instead_of_repeating_it(
         client: Any) -> None:
     job_id = finished_job(client)
+    # the fake planner's result is not flyable: forced, as the transfer is what is tested here
     body = {"endpoint": "udpout:127.0.0.1:9", "verify": False, "timeout_s": 0.05,
-            "retries": 0}
+            "retries": 0, "force": True}
     first = post_json(client, f"/plan/{job_id}/upload", body, **{"Idempotency-Key": "u-1"})
     again = post_json(client, f"/plan/{job_id}/upload", body, **{"Idempotency-Key": "u-1"})
     assert first.status_code == again.status_code and first.status_code in (502, 504)
