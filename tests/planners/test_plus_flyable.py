@@ -38,7 +38,7 @@ def with_default_limits(name: str, **planner: Any) -> Scenario:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_every_path_is_flyable_and_keeps_every_clearance_sampled_every_millimetre_unit(
+def test_every_path_is_flyable_and_keeps_every_clearance_sampled_every_thousandth_unit(
         name: str) -> None:
     for seed in SEEDS:
         scenario = with_default_limits(name, seed=seed)
