@@ -76,7 +76,7 @@ class Raster:
     @classmethod
     def over(cls, bounds: FloatArray, step: float) -> Raster:
         width, height = float(bounds[0, 1] - bounds[0, 0]), float(bounds[1, 1] - bounds[1, 0])
-        nx, ny = round(width / step) + 1, round(height / step) + 1
+        nx, ny = max(round(width / step), 1) + 1, max(round(height / step), 1) + 1
         return cls(float(bounds[0, 0]), float(bounds[1, 0]), width / (nx - 1), height / (ny - 1),
                    nx, ny)
 

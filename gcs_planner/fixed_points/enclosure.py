@@ -51,8 +51,9 @@ from gcs_planner.fixed_points.columns import (
 from gcs_planner.scenario import Scenario, resolve_point
 
 #: Raster cells across the longer side of the map, coarse to fine: most scenarios are decided at
-#: the first (their ends are joined by free space).
-LEVELS = (64, 128, 256, 512)
+#: the first (their ends are joined by free space); the last bounds the time of those that none
+#: decides (a corridor or a neck of a wall narrower than about 0.03 of the map).
+LEVELS = (64, 128, 256)
 #: Altitudes closer than this count as touching (scenario units).
 EPS = 1e-9
 
