@@ -87,7 +87,8 @@ def create_app(settings: Settings | None = None, *,
     # outermost last: the request id and the catch-all 500 wrap everything, gzip the answers
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes,
                        streamed={"/terrain/": settings.terrain_max_bytes})
-    app.add_middleware(GZipMiddleware, minimum_size=settings.gzip_min_bytes)
+    # level 1: a JSON page compresses 5 to 10 times at a tenth of level 9's time
+    app.add_middleware(GZipMiddleware, minimum_size=settings.gzip_min_bytes, compresslevel=1)
     app.add_middleware(RequestContext)
     app.include_router(health.router)
     # the key is asked for only when the service has one

@@ -186,17 +186,20 @@ def check_algorithm(scenario: Scenario) -> list[Issue]:
 
 
 def check_route_and_mission(scenario: Scenario) -> list[Issue]:
-    """What the model cannot check without the terrain (vias in kill zones), and a dry run of
-    the mission through the map's corners at its ceiling: settings the autopilot cannot take
-    (PX4 with the terrain frame), altitudes and coordinates it cannot hold."""
+    """What the model cannot check without the terrain (vias in kill zones, vias on top of the
+    point before them: the route's own checks), and a dry run of the mission through the map's
+    corners at its ceiling: settings the autopilot cannot take (PX4 with the terrain frame),
+    altitudes and coordinates it cannot hold."""
+    from gcs_planner.evaluation import Problem
+    from gcs_planner.fixed_points.route import user_points
     from gcs_planner.mission.build import build_mission_from_path
-    from gcs_planner.scenario import check_vias, resolve_point
+    from gcs_planner.scenario import resolve_point
     from gcs_planner.terrain import terrain_from_spec
 
     found: list[Issue] = []
     try:
         terrain = terrain_from_spec(scenario.terrain)
-        check_vias(scenario, terrain)
+        user_points(scenario, Problem.from_scenario(scenario))
     except ScenarioError as exc:
         return [issue(loc_of(exc.field), exc.message, "scenario")]
     except GcsPlannerError as exc:

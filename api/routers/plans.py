@@ -7,6 +7,7 @@ import json
 import logging
 from collections.abc import AsyncIterator
 from typing import Annotated, Any
+from urllib.parse import quote
 
 from fastapi import APIRouter, Header, Path, Query, Request, Response
 from pydantic import ValidationError
@@ -167,7 +168,7 @@ async def list_plans(
     status: Annotated[JobState | None, Query(description="Only jobs in this state.")] = None,
     limit: Annotated[int, Query(ge=1, le=500, description="Page size.")] = 50,
     offset: Annotated[int, Query(ge=0, le=1_000_000_000, description="Jobs to skip.")] = 0,
-) -> JobList:
+) -> Response:
     """Jobs, newest first, without their result documents."""
     records = await store.list_jobs(status=status, limit=limit, offset=offset)
     total = await store.count_jobs(status=status)
@@ -175,7 +176,10 @@ async def list_plans(
     for record in records:
         live = manager.live(record.id)
         jobs.append(JobSummary.of(record, live.progress if live is not None else None))
-    return JobList(jobs=jobs, total=total, limit=limit, offset=offset)
+    # serialized once here: FastAPI's re-validation of the response model would cost more
+    # than everything else this page does
+    page = JobList(jobs=jobs, total=total, limit=limit, offset=offset)
+    return Response(page.model_dump_json(), media_type="application/json")
 
 
 _CONDITIONAL: Responses = {
@@ -352,9 +356,11 @@ async def _mission(request: Request, job_id: str, manager: ManagerDep,
 
     body, reasons = await asyncio.to_thread(export)
     filename = f"{record.scenario_name or 'mission'}-{job_id[:8]}{SUFFIXES[format]}"
-    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in filename)
-    headers = {"Content-Disposition": f'attachment; filename="{safe}"',
-               "X-Flyable": "false" if reasons else "true"}
+    safe = "".join(c if c.isascii() and (c.isalnum() or c in "-_.") else "_" for c in filename)
+    disposition = f'attachment; filename="{safe}"'
+    if safe != filename:  # RFC 6266: the real name too, for clients that read it
+        disposition += f"; filename*=UTF-8''{quote(filename, safe='')}"
+    headers = {"Content-Disposition": disposition, "X-Flyable": "false" if reasons else "true"}
     if reasons:
         headers["X-Unflyable-Reason"] = reasons[0].encode("ascii", "replace").decode()
     return conditional(request, body, MEDIA_TYPES[format], headers)
@@ -482,8 +488,9 @@ def _upload_replay(upload: UploadResult, status: int) -> Response:
 
 @router.get("/plan/{job_id}/uploads", response_model=UploadList, operation_id="plan_uploads",
             summary="A job's uploads", responses={**_AUTH, **_NOT_FOUND})
-async def plan_uploads(job_id: JobId, manager: ManagerDep, store: StoreDep) -> UploadList:
+async def plan_uploads(job_id: JobId, manager: ManagerDep, store: StoreDep) -> Response:
     """Every upload of the job, oldest first."""
     await manager.get(job_id)
     records = await store.list_uploads(job_id)
-    return UploadList(uploads=[UploadResult.of(r) for r in records])
+    page = UploadList(uploads=[UploadResult.of(r) for r in records])
+    return Response(page.model_dump_json(), media_type="application/json")

@@ -102,3 +102,18 @@ def test_the_examples_come_from_the_committed_scenarios(client: Any) -> None:
     assert body["schema"] == {"$ref": "#/components/schemas/Scenario"}
     assert {"paper-7", "paper-30", "flank-30"} <= set(body["examples"])
     assert body["examples"]["paper-7"]["value"]["name"] == "paper-7"
+
+
+def test_the_example_answer_is_a_valid_job_of_a_committed_scenario(client: Any) -> None:
+    from api.models import JobStatus
+    from api.openapi import example_job
+    from gcs_planner.result import PlanResult
+
+    doc = example_job()
+    assert doc is not None
+    job = JobStatus.model_validate(doc)
+    assert job.status == "succeeded" and job.result is not None
+    assert PlanResult.from_dict(doc["result"]).scenario.name == "paper-7"
+    schema = client.get("/openapi.json").json()
+    answer = schema["paths"]["/plan/{job_id}"]["get"]["responses"]["200"]["content"]
+    assert answer["application/json"]["example"]["id"] == doc["id"]

@@ -75,6 +75,7 @@ def assert_job_list_healthy(client: Any) -> None:
      ["body", "mission", "altitude_frame"]),
     (lambda d: d.update(geo={"unit_m": 1e6}), ["body", "bounds"]),
     (lambda d: d["planner"].update(time_budget_s=1e6), ["body", "planner", "time_budget_s"]),
+    (lambda d: d.update(vias=[[0.5, 0.5]]), ["body", "vias", 0]),
 ])
 def test_input_that_would_fail_a_job_is_refused_at_submission(client: Any, change: Any,
                                                              loc: list[Any]) -> None:
