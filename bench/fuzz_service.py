@@ -38,7 +38,8 @@ def main(argv: list[str] | None = None) -> int:
             Path(tmp) / "jobs.sqlite3", log=Path(tmp) / "service.log",
             args=("--with-mock-autopilot", f"udpin:127.0.0.1:{mock_port}"),
             plan_function="api_fakes:fake_plan", workers=1, max_queue=8, worker_nice=0,
-            max_generations=50, max_waypoints=20, max_population=20, max_threats=20,
+            # the committed example scenarios fit, so the stateful phase starts from real jobs
+            max_generations=200, max_waypoints=20, max_population=20, max_threats=40,
             upload_allow=f"127.0.0.1:{mock_port}", upload_timeout_s=0.3, upload_retries=1,
         )
         service.start()

@@ -21,6 +21,8 @@ from api.errors import (
     JobNotReadyError,
     QueueFullError,
     UploadFailedError,
+    issue,
+    loc_of,
 )
 from api.idempotency import PARAMETER as IDEMPOTENCY_PARAMETER
 from api.idempotency import Idempotency
@@ -44,6 +46,7 @@ from api.validation import (
     parse_json,
     parse_scenario,
 )
+from gcs_planner.errors import ScenarioError
 from gcs_planner.result import Progress
 
 log = logging.getLogger("gcs_planner.service")
@@ -71,10 +74,21 @@ _BODY: Responses = {
 def geojson_converter() -> Any | None:
     """The library's GeoJSON scenario import, when this build has it."""
     try:
-        from gcs_planner.imports import geojson  # type: ignore[import-not-found,unused-ignore]
+        from gcs_planner.imports import geojson
     except ImportError:
         return None
     return getattr(geojson, "scenario_from_geojson", None)
+
+
+def scenario_of_geojson(doc: Any, terrain_files: Any) -> Any:
+    """A GeoJSON body as the scenario document it describes (then checked like any other);
+    a geotiff terrain it names is read from the service's terrain directory."""
+    converter = geojson_converter()
+    assert converter is not None
+    try:
+        return converter(doc, terrain_files=terrain_files).model_dump(mode="json")
+    except ScenarioError as exc:
+        raise InvalidInput([issue(loc_of(exc.field), exc.message, "geojson")]) from None
 
 
 def accepted_scenario_types() -> tuple[str, ...]:
@@ -138,9 +152,7 @@ async def submit_plan(request: Request, manager: ManagerDep, settings: SettingsD
     raw = await request.body()
     data = await asyncio.to_thread(parse_json, raw)
     if kind == GEOJSON_MEDIA_TYPE:
-        converter = geojson_converter()
-        assert converter is not None
-        data = await asyncio.to_thread(converter, data, terrain_files=settings.terrain_files)
+        data = await asyncio.to_thread(scenario_of_geojson, data, settings.terrain_files)
     keys = Idempotency(store, settings)
     known = await keys.begin("plan", idempotency_key, data)
     if known is not None and known.resource is not None:

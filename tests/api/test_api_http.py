@@ -303,3 +303,28 @@ def test_the_store_keeps_idempotency_keys_apart_per_scope(tmp_path: Path) -> Non
     store.close()
 
 
+
+
+def test_a_geojson_scenario_is_taken_as_application_geo_json(client: Any) -> None:
+    doc = {"type": "FeatureCollection", "properties": {"name": "from-geojson",
+                                                        "planner": {"waypoints": 5}},
+           "features": [
+               {"type": "Feature", "geometry": {"type": "Point",
+                                                "coordinates": [149.1650, -35.3630]},
+                "properties": {"role": "start", "alt_m": 584.0}},
+               {"type": "Feature", "geometry": {"type": "Point",
+                                                "coordinates": [149.1850, -35.3500]},
+                "properties": {"role": "goal"}},
+               {"type": "Feature", "geometry": {"type": "Point",
+                                                "coordinates": [149.1750, -35.3560]},
+                "properties": {"role": "missile", "radius_m": 100}}]}
+    response = client.post("/plan", content=json.dumps(doc),
+                           headers={"content-type": "application/geo+json"})
+    assert response.status_code == 202, response.text
+    assert response.json()["scenario"] == "from-geojson"
+    doc["features"] = doc["features"][1:]
+    problem = assert_problem(client.post("/plan", content=json.dumps(doc),
+                                         headers={"content-type": "application/geo+json"}), 422)
+    assert "start" in problem["detail"]
+    schema = client.get("/openapi.json").json()
+    assert "application/geo+json" in schema["paths"]["/plan"]["post"]["requestBody"]["content"]
