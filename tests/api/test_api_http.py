@@ -322,6 +322,9 @@ def test_a_geojson_scenario_is_taken_as_application_geo_json(client: Any) -> Non
                            headers={"content-type": "application/geo+json"})
     assert response.status_code == 202, response.text
     assert response.json()["scenario"] == "from-geojson"
+    job_id = response.json()["id"]
+    wait_until(lambda: client.get(f"/plan/{job_id}").json()["status"] == "succeeded", 20,
+               what="the GeoJSON job to succeed")
     doc["features"] = doc["features"][1:]
     problem = assert_problem(client.post("/plan", content=json.dumps(doc),
                                          headers={"content-type": "application/geo+json"}), 422)
