@@ -48,8 +48,9 @@ def main(argv: list[str] | None = None) -> int:
                 [sys.executable, "-m", "schemathesis.cli", "run", f"{service.url}/openapi.json",
                  "--checks", "all",
                  # a schema cannot say that bounds.x must increase or that the start must lie
-                 # inside the bounds: schema-valid scenarios may rightly get 422
-                 "--exclude-checks", "positive_data_acceptance",
+                 # inside the bounds: schema-valid scenarios may rightly get 422; and
+                 # DELETE /plan/{id} cancels a job, SPEC §6: the cancelled job stays readable
+                 "--exclude-checks", "positive_data_acceptance,use_after_free",
                  "--phases", "examples,coverage,fuzzing,stateful",
                  "--max-time", str(args.seconds), "--workers", "1", "--seed", str(args.seed),
                  "--request-timeout", "20", "--no-color"],
