@@ -10,6 +10,7 @@ from pathlib import Path
 import pymap3d
 import pytest
 
+from gcs_planner.flyability import annotate_export
 from gcs_planner.geo import GeoPoint, scenario_to_geodetic
 from gcs_planner.imports import import_geojson, import_qgc_plan
 from gcs_planner.mission import export_mission
@@ -49,6 +50,8 @@ def test_the_geojson_export_imports_back_to_the_same_start_goal_and_zones(
         original: Scenario) -> None:
     path = _path(original)
     text = export_mission(build_mission_from_path(original, path), "geojson")
+    # what the CLI writes for a path that is not flyable: a foreign member the import ignores
+    text = annotate_export(text, "geojson", ["the path is not flyable"])
     back = import_geojson(json.loads(text)).scenario
     assert back.name == original.name
     assert _apart_m(_where(original, original.start), _where(back, back.start)) < 0.01
@@ -76,7 +79,8 @@ def test_the_qgc_plan_export_imports_back_with_its_waypoints_as_vias(
     path = _path(original)
     mission = build_mission_from_path(original, path)
     terrain = original.terrain.model_dump(mode="json")
-    back = import_qgc_plan(json.loads(export_mission(mission, "qgc")), vias=True,
+    text = annotate_export(export_mission(mission, "qgc"), "qgc", ["the path is not flyable"])
+    back = import_qgc_plan(json.loads(text), vias=True,
                            settings={"terrain": terrain} if terrain["kind"] == "geotiff"
                            else None).scenario
     # lat/lon travel as degrees * 1e7 in a .plan: 1e-7 degrees is 1.1 cm of latitude
