@@ -74,7 +74,8 @@ def write_tiff(path: Path, data: np.ndarray) -> None:
 
 
 def scenario(data: np.ndarray) -> dict[str, Any]:
-    """A 5 km x 5 km map inside the 6 km tile; origin = its south-west corner."""
+    """A 5 km x 5 km map inside the 6 km tile; origin = its south-west corner; start and goal
+    on level ground (a launch site and a landing field)."""
     from pyproj import Transformer
 
     to_wgs84 = Transformer.from_crs(CRS, "EPSG:4326", always_xy=True)
@@ -88,8 +89,8 @@ def scenario(data: np.ndarray) -> dict[str, Any]:
         "name": "dem-valley",
         "bounds": {"x": [0, 10], "y": [0, 10], "z": [0, 1.6]},
         "terrain": {"kind": "geotiff", "path": "dem-valley.tif"},
-        "start": [0.8, 1.0],
-        "goal": [9.2, 8.8],
+        "start": [1.5, 1.7],
+        "goal": [9.0, 8.5],
         "missiles": [
             {"at": [4.6, 5.3], "radius": 0.5, "shape": "cylinder"},
             {"at": [6.3, 3.4], "radius": 0.55, "shape": "cylinder"},
