@@ -77,6 +77,46 @@ class Resolution:
     error_bound: float
     roughness: str  # how the terrain's roughness was bounded: "curvature" K or "slope" L
     bound: float  # K (downward bend, per horizontal unit squared) or L (slope)
+    #: a grid's gradients at the corners of each cell, (4, 2, rows, cols) (corner, (h_x, h_y)),
+    #: with the grid's first node and spacing: a piece of path is bounded by the slope of the
+    #: cells it crosses in its own direction, not by the whole map's steepest (which over a
+    #: real DEM exceeds the slope limit, so no path could be proved clear as it leaves the
+    #: ground at the start)
+    cells: FloatArray | None = field(default=None, compare=False, repr=False)
+    grid: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)  # x0, y0, dx, dy
+
+    def slope_between(self, p0: FloatArray, p1: FloatArray) -> FloatArray | float:
+        """The slope bound over pieces p0 -> p1 (..., 3) along each piece: over a grid the
+        largest |grad h . u| (u the piece's direction) at the corners of the cells under its
+        bounding box (grad h . u is linear over a cell, so its extremes are at corners; the
+        map's steepest when the box spans more than 2 x 2 cells), else the terrain-wide
+        ``bound``."""
+        if self.cells is None:
+            return self.bound
+        x0, y0, dx, dy = self.grid
+        rows, cols = self.cells.shape[2:]
+
+        def index(v0: FloatArray, v1: FloatArray, origin: float, d: float,
+                  n: int) -> tuple[IntArray, IntArray]:
+            lo = np.clip(np.floor((np.minimum(v0, v1) - origin) / d), 0, n - 1).astype(np.int64)
+            hi = np.clip(np.floor((np.maximum(v0, v1) - origin) / d), 0, n - 1).astype(np.int64)
+            return lo, hi
+
+        c0, c1 = index(p0[..., 0], p1[..., 0], x0, dx, cols)
+        r0, r1 = index(p0[..., 1], p1[..., 1], y0, dy, rows)
+        c1, r1 = np.minimum(c1, c0 + 1), np.minimum(r1, r0 + 1)
+        ux, uy = p1[..., 0] - p0[..., 0], p1[..., 1] - p0[..., 1]
+        norm = np.hypot(ux, uy)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ux, uy = np.where(norm > 0, ux / norm, 0.0), np.where(norm > 0, uy / norm, 0.0)
+        local = np.zeros(np.shape(ux))
+        for r, c in ((r0, c0), (r0, c1), (r1, c0), (r1, c1)):
+            g = self.cells[:, :, r, c]  # (4, 2, ...)
+            local = np.maximum(local, np.abs(g[:, 0] * ux + g[:, 1] * uy).max(axis=0))
+        wide = (np.floor((np.maximum(p0[..., 0], p1[..., 0]) - x0) / dx) - c0 > 1) | (
+            np.floor((np.maximum(p0[..., 1], p1[..., 1]) - y0) / dy) - r0 > 1)
+        out: FloatArray = np.where(wide, self.bound, local)
+        return out
 
 
 def terrain_resolution(terrain: Terrain, tolerance: float = TOLERANCE) -> Resolution:
@@ -96,8 +136,26 @@ def terrain_resolution(terrain: Terrain, tolerance: float = TOLERANCE) -> Resolu
         sy = np.abs(np.diff(heights, axis=0)).max() / np.diff(terrain.ys).min()
         slope = float(math.hypot(sx, sy))
         step = max(2.0 * tolerance / slope, MIN_STEP) if slope > 0 else math.inf
-        return Resolution(step, slope * step / 2.0 if slope > 0 else 0.0, "slope", slope)
+        return Resolution(step, slope * step / 2.0 if slope > 0 else 0.0, "slope", slope,
+                          cells=_cell_slopes(heights, np.asarray(terrain.xs, dtype=np.float64),
+                                             np.asarray(terrain.ys, dtype=np.float64)),
+                          grid=(float(terrain.xs[0]), float(terrain.ys[0]),
+                                float(terrain.xs[1] - terrain.xs[0]),
+                                float(terrain.ys[1] - terrain.ys[0])))
     raise TypeError(f"no roughness bound for terrain {terrain!r}")
+
+
+def _cell_slopes(heights: FloatArray, xs: FloatArray, ys: FloatArray) -> FloatArray:
+    """grad h at the four corners of each cell of a bilinear grid, (4, 2, rows - 1, cols - 1):
+    h_x is linear in y (its values on the cell's lower and upper edges) and h_y in x."""
+    dx, dy = np.diff(xs)[None, :], np.diff(ys)[:, None]
+    hx_low = (heights[:-1, 1:] - heights[:-1, :-1]) / dx  # along the cell's lower edge
+    hx_high = (heights[1:, 1:] - heights[1:, :-1]) / dx
+    hy_left = (heights[1:, :-1] - heights[:-1, :-1]) / dy
+    hy_right = (heights[1:, 1:] - heights[:-1, 1:]) / dy
+    out: FloatArray = np.stack([np.stack([hx, hy]) for hx in (hx_low, hx_high)
+                                for hy in (hy_left, hy_right)])
+    return out
 
 
 def terrain_samples(paths: FloatArray, step: float) -> tuple[FloatArray, IntArray]:
@@ -194,7 +252,8 @@ def terrain_check(problem: Problem, paths: FloatArray, resolution: Resolution, *
     if resolution.roughness == "slope":
         # the terrain lies below min(h0 + L l t, h1 + L l (1 - t)), at most
         # max(h0, h1) + (L l - |h1 - h0|) / 2, and the path above min(z0, z1)
-        rise = resolution.bound * length / 2.0 + np.abs(np.diff(ground, axis=1)) / 2.0
+        slope_bound = resolution.slope_between(pts[:, :-1], pts[:, 1:])
+        rise = slope_bound * length / 2.0 + np.abs(np.diff(ground, axis=1)) / 2.0
     else:
         rise = resolution.bound * length**2 / 8.0
     low = np.minimum(g[:, :-1], g[:, 1:]) - rise
@@ -349,7 +408,7 @@ def _piece_bounds(p0: FloatArray, p1: FloatArray, g0: FloatArray, g1: FloatArray
     r0 = s * np.take_along_axis(d0, j, axis=1)[:, 0]
     dr = s * np.take_along_axis(d1, j, axis=1)[:, 0] - r0
     slope = resolution.roughness == "slope" and resolution.bound > 0
-    bend = resolution.bound * length
+    bend = (resolution.slope_between(p0, p1) if slope else resolution.bound) * length
     a = 0.5 * resolution.bound * length**2  # the t (1 - t) coefficient of a bend bound
     h0, h1 = p0[:, 2] - g0, p1[:, 2] - g1
     with np.errstate(divide="ignore", invalid="ignore"):
