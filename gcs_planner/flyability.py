@@ -87,19 +87,25 @@ def document(scenario: Scenario, verification: Verification) -> dict[str, Any]:
     return v.to_dict()
 
 
+def result_problem(result: PlanResult) -> Problem:
+    """The problem of a result's path: its scenario, with the result's fixed points (exempt
+    from the terrain check like the goal, anchors of the terrain clearance's ramp)."""
+    problem = Problem.from_scenario(result.scenario)
+    path = np.asarray(result.path, dtype=np.float64)
+    fixed = np.asarray(result.fixed_points, dtype=np.float64).reshape(-1, 3)
+    if not len(fixed):
+        return problem
+    match = np.all(np.isclose(path[None, 1:-1], fixed[:, None], rtol=0, atol=1e-9), axis=2)
+    indices = tuple(sorted({int(k) + 1 for k in np.nonzero(match)[1]}))
+    return problem.with_fixed_points(fixed, indices)
+
+
 def recheck(result: PlanResult) -> tuple[Flyability, Verification]:
     """Flyability of a result's path computed afresh from its scenario: the metrics of the
     paper's model and the dense verification, with the result's fixed points."""
     scenario = result.scenario
     path = np.asarray(result.path, dtype=np.float64)
-    problem = Problem.from_scenario(scenario)
-    fixed = np.asarray(result.fixed_points, dtype=np.float64).reshape(-1, 3)
-    if len(fixed):
-        # the path points that are fixed points: on the ground like the goal, anchors of the
-        # terrain clearance's ramp
-        match = np.all(np.isclose(path[None, 1:-1], fixed[:, None], rtol=0, atol=1e-9), axis=2)
-        indices = tuple(sorted({int(k) + 1 for k in np.nonzero(match)[1]}))
-        problem = problem.with_fixed_points(fixed, indices)
+    problem = result_problem(result)
     metrics = evaluate_paths(problem, path[None])[0]
     _, _, success = meets(metrics, Preferences.from_scenario(scenario))
     verification = verify_path(problem, path)
@@ -285,5 +291,5 @@ class _Words:
 
 
 __all__ = ["EXIT_NOT_FLYABLE", "EXPORT_KEY", "Flyability", "annotate_export", "assess",
-           "check_upload", "document", "in_metres", "recheck", "result_fields",
+           "check_upload", "document", "in_metres", "recheck", "result_fields", "result_problem",
            "upload_refusal"]

@@ -184,3 +184,30 @@ def test_the_recheck_knows_the_fixed_points_of_the_path() -> None:
     fresh, verification = recheck(result)
     assert verification.collision_free
     assert fresh.flyable, fresh.reasons
+
+
+def test_the_example_scenario_plans_a_path_that_keeps_10_m_and_5_m() -> None:
+    import itertools
+
+    s = load_scenario(SCENARIOS / "example.json")
+    assert (s.limits.clearance.terrain, s.limits.clearance.zones) == (0.1, 0.05)  # defaults
+    # a budget that does not end the run: the seeded plan, the same on every machine
+    result = plan(s.with_planner(time_budget_s=60.0))
+    assert result.flyable, result.unflyable_reasons
+    metres = result.verification["metres"]  # type: ignore[index]
+    assert metres["kill_zone_clearance"] >= 5.0
+    assert metres["terrain_clearance"] >= 10.0
+    assert metres["terrain_margin"] >= -1e-7
+    # a brute-force sampler of the path agrees: 10 m above the terrain beyond the ramps,
+    # 5 m from every kill zone's surface
+    problem = Problem.from_scenario(s)
+    path = np.array(result.path)
+    t = np.linspace(0, 1, 20001)[:, None]
+    fine = np.concatenate([a + t * (b - a) for a, b in itertools.pairwise(path)])
+    margin = fine[:, 2] - problem.ground(fine) - problem.required_clearance(fine)
+    assert margin.min() >= -1e-9
+    m = problem.n_missiles
+    gap = fine[:, None, :] - problem.threat_centre[None, :m]
+    w = problem.threat_vertical_weight[:m]
+    dist = np.sqrt(gap[..., 0] ** 2 + gap[..., 1] ** 2 + w * gap[..., 2] ** 2)
+    assert (dist - problem.threat_radius[:m]).min() * 100.0 >= 5.0
