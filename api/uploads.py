@@ -128,8 +128,6 @@ class Uploader:
         return upload_mission(
             request.endpoint, mission, verify=request.verify,
             timeout_s=request.timeout_s or self.settings.upload_timeout_s,
-            retries=request.retries if request.retries is not None
-            else self.settings.upload_retries,
         )
 
 

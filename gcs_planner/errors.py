@@ -51,6 +51,10 @@ class MissionError(GcsPlannerError, ValueError):
     """A mission could not be built, validated, exported or imported."""
 
 
+class HomeMismatch(MissionError):
+    """The vehicle's home is too far from the mission's planned start to upload it unforced."""
+
+
 class LinkError(GcsPlannerError):
     """A MAVLink endpoint could not be opened or used."""
 
@@ -59,11 +63,15 @@ class TransferError(GcsPlannerError):
     """A mission transfer (upload, download, clear) did not complete.
 
     ``result`` is the MAV_MISSION_RESULT name when the vehicle answered with one, ``partial`` is
-    true when the vehicle may now hold part of a mission."""
+    true when the vehicle may now hold part of a mission, ``vehicle_holds`` says what an upload
+    that failed left on the vehicle once known: ``"previous"`` (its mission before the upload,
+    untouched or restored), ``"cleared"`` or ``"partial"`` (unknown: part of the new one)."""
 
-    def __init__(self, message: str, *, result: str | None = None, partial: bool = False) -> None:
+    def __init__(self, message: str, *, result: str | None = None, partial: bool = False,
+                 vehicle_holds: str | None = None) -> None:
         self.result = result
         self.partial = partial
+        self.vehicle_holds = vehicle_holds
         super().__init__(message)
 
 

@@ -80,16 +80,18 @@ def geodetic_to_scenario(point: GeoPoint, geo: Geo) -> tuple[float, float, float
     return x, y, z
 
 
-def circle_latlon(centre_east: float, centre_north: float, up: float, radius_m: float, geo: Geo,
-                  *, vertices: int = 64) -> list[tuple[float, float]]:
-    """A closed ring of (lat, lon) around an ENU centre, counter-clockwise (RFC 7946)."""
-    ring: list[tuple[float, float]] = []
-    for k in range(vertices):
-        a = 2.0 * math.pi * k / vertices
-        ring.append(enu_to_latlon(centre_east + radius_m * math.cos(a),
-                                  centre_north + radius_m * math.sin(a), up, geo))
-    ring.append(ring[0])
-    return ring
+def offset_m(origin: GeoPoint, point: GeoPoint) -> tuple[float, float]:
+    """(east, north) metres of ``point`` from ``origin`` on the WGS-84 ellipsoid."""
+    east, north, _up = pymap3d.geodetic2enu(point.lat, point.lon, point.alt_amsl_m,
+                                            origin.lat, origin.lon, origin.alt_amsl_m)
+    return float(east), float(north)
+
+
+def horizontal_distance_m(a: GeoPoint, b: GeoPoint) -> float:
+    """The horizontal distance between two positions, metres (local tangent plane at ``a``;
+    exact to well under a millimetre over a mission area)."""
+    east, north = offset_m(a, b)
+    return math.hypot(east, north)
 
 
 def to_e7(degrees: float) -> int:

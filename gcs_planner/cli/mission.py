@@ -30,13 +30,25 @@ def register(subparsers: Any) -> None:
                     "--force: exit 3 with the reason.")
     upload.add_argument("result", metavar="RESULT.json")
     upload.add_argument("--endpoint", required=True, metavar="URL",
-                        help="pymavlink connection: udpout:HOST:PORT, udpin:HOST:PORT, "
-                             "tcp:HOST:PORT, udp:HOST:PORT")
+                        help="udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, udp:HOST:PORT, "
+                             "or a serial device /dev/ttyUSB0:57600 (a telemetry radio)")
     upload.add_argument("--verify", action="store_true", help="read back and compare")
-    upload.add_argument("--timeout-s", type=float, default=1.5, metavar="S",
-                        help="wait this long for an answer before re-sending (default 1.5)")
-    upload.add_argument("--retries", type=int, default=5, metavar="N",
-                        help="re-sends in a row before giving up (default 5)")
+    upload.add_argument("--on-failure", choices=("restore", "clear", "leave"),
+                        default="restore",
+                        help="what a vehicle left with part of the new mission gets: its "
+                             "previous mission back (default), an empty one, or nothing")
+    upload.add_argument("--max-home-distance-m", type=float, default=None, metavar="M",
+                        help="refuse when the vehicle's home is farther than this from the "
+                             "planned start (default 25)")
+    upload.add_argument("--force-home", action="store_true",
+                        help="upload even when the vehicle's home is far from the planned start")
+    upload.add_argument("--timeout-s", type=float, default=None, metavar="S",
+                        help="first resend timeout, before the round trip is measured "
+                             "(default 1; then it follows the round trip)")
+    upload.add_argument("--stall-timeout-s", type=float, default=None, metavar="S",
+                        help="give up when the vehicle makes no progress this long (default 10)")
+    upload.add_argument("--deadline-s", type=float, default=None, metavar="S",
+                        help="give up when a transfer takes longer (default 30 + 2 per item)")
     upload.add_argument("--target-system", type=int, default=None, metavar="ID",
                         help="vehicle system id (default: from its first heartbeat)")
     upload.add_argument("--target-component", type=int, default=None, metavar="ID")
@@ -59,6 +71,10 @@ def register(subparsers: Any) -> None:
                       help="answer with this MAV_MISSION_RESULT (e.g. DENIED, NO_SPACE)")
     mock.add_argument("--result-seq", type=int, default=None, metavar="SEQ",
                       help="... at this upload item (default: at the MISSION_COUNT)")
+    mock.add_argument("--result-times", type=int, default=None, metavar="N",
+                      help="... for the first N uploads that reach it (default: every one)")
+    mock.add_argument("--home", default=None, metavar="LAT,LON,ALT",
+                      help="where the vehicle stands (default: no GPS fix, no home)")
     mock.add_argument("--seed", type=int, default=None)
     mock.add_argument("--duration-s", type=float, default=None, help="stop after this long")
     mock.set_defaults(handler=run_mock_autopilot)
@@ -121,10 +137,14 @@ def run_upload(args: argparse.Namespace) -> int:
     from gcs_planner.mission import build_mission
     from gcs_planner.result import load_result
 
-    if not (math.isfinite(args.timeout_s) and args.timeout_s > 0):
-        raise MissionError(f"--timeout-s: must be a positive number, got {args.timeout_s}")
-    if args.retries < 0:
-        raise MissionError(f"--retries: must be >= 0, got {args.retries}")
+    for flag, value in (("--timeout-s", args.timeout_s), ("--stall-timeout-s",
+                        args.stall_timeout_s), ("--deadline-s", args.deadline_s)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise MissionError(f"{flag}: must be a positive number of seconds, got {value}")
+    if args.max_home_distance_m is not None and not (
+            math.isfinite(args.max_home_distance_m) and args.max_home_distance_m >= 0):
+        raise MissionError(f"--max-home-distance-m: must be a distance in metres, got "
+                           f"{args.max_home_distance_m}")
     result = load_result(args.result)
     try:
         forced = check_upload(result, force=args.force)
@@ -138,8 +158,13 @@ def run_upload(args: argparse.Namespace) -> int:
     mission = build_mission(result)
     line = _ProgressLine(sys.stderr)
     try:
+        limit = {} if args.max_home_distance_m is None else {
+            "max_home_distance_m": args.max_home_distance_m}
         outcome = upload_mission(args.endpoint, mission, verify=args.verify,
-                                 timeout_s=args.timeout_s, retries=args.retries, progress=line,
+                                 on_failure=args.on_failure, **limit,
+                                 force_home=args.force_home, timeout_s=args.timeout_s,
+                                 stall_timeout_s=args.stall_timeout_s,
+                                 deadline_s=args.deadline_s, progress=line,
                                  target_system=args.target_system,
                                  target_component=args.target_component)
     finally:
@@ -148,7 +173,25 @@ def run_upload(args: argparse.Namespace) -> int:
     print(f"uploaded {outcome.item_count} items to system {outcome.target_system} component "
           f"{outcome.target_component}: {outcome.result}{checked} ({outcome.elapsed_s:.2f} s)"
           f"{' (forced: not flyable)' if forced else ''}")
+    if outcome.home is not None:
+        home_forced = " (forced)" if outcome.home.forced and not outcome.home.passed else ""
+        print(f"home: {outcome.home.describe(mission.origin)}{home_forced}")
     return 0
+
+
+def _home(text: str | None) -> Any:
+    from gcs_planner.geo import GeoPoint
+
+    if text is None:
+        return None
+    try:
+        lat, lon, alt = (float(v) for v in text.split(","))
+    except ValueError:
+        raise MissionError(f"--home: must be LAT,LON,ALT (degrees, degrees, metres AMSL), got "
+                           f"{text!r}") from None
+    if not (-90 <= lat <= 90 and -180 <= lon <= 180 and math.isfinite(alt)):
+        raise MissionError(f"--home: {text!r} is not a position on Earth")
+    return GeoPoint(lat, lon, alt)
 
 
 def run_mock_autopilot(args: argparse.Namespace) -> int:
@@ -157,10 +200,11 @@ def run_mock_autopilot(args: argparse.Namespace) -> int:
     try:
         faults = Faults(loss=args.loss, loss_in=args.loss_in, loss_out=args.loss_out,
                         duplicate=args.duplicate, reorder=args.reorder, delay_s=args.delay_s,
-                        result=args.result, result_seq=args.result_seq, seed=args.seed)
+                        result=args.result, result_seq=args.result_seq,
+                        result_times=args.result_times, seed=args.seed)
     except ValueError as exc:
         raise MissionError(f"mock-autopilot: {exc}") from None
-    mock = MockAutopilot(args.listen, flavour=args.flavour, faults=faults)
+    mock = MockAutopilot(args.listen, flavour=args.flavour, faults=faults, home=_home(args.home))
     with mock:
         print(f"mock {args.flavour} autopilot on {args.listen} (system {mock.system}, component "
               f"{mock.component}); Ctrl-C stops it", file=sys.stderr, flush=True)

@@ -15,7 +15,14 @@ from gcs_planner.mavlink.client import (
     download_mission,
     upload_mission,
 )
-from gcs_planner.mavlink.link import Clock, Link, MonotonicClock, PymavlinkLink, parse_endpoint
+from gcs_planner.mavlink.link import (
+    Clock,
+    Endpoint,
+    Link,
+    MonotonicClock,
+    PymavlinkLink,
+    parse_endpoint,
+)
 from gcs_planner.mavlink.mock import Faults, MockAutopilot
 from gcs_planner.mavlink.transfer import (
     ClearOperation,
@@ -34,6 +41,7 @@ __all__ = [
     "Clock",
     "DownloadOperation",
     "Driver",
+    "Endpoint",
     "Faults",
     "Link",
     "MissionClient",

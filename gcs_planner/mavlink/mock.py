@@ -1,24 +1,32 @@
-"""A loopback mock autopilot (SPEC §5): heartbeat, mission upload, download and clear, with
-fault injection. Flavours:
+"""A loopback mock autopilot (SPEC §5): heartbeat, mission upload, download and clear, home
+and position, with fault injection. Flavours:
 
-* ``ardupilot``: heartbeats as ArduPilot (MAV_AUTOPILOT_ARDUPILOTMEGA); requests items with the
-  legacy MISSION_REQUEST; answers an out-of-sequence item with a non-fatal
-  MAV_MISSION_INVALID_SEQUENCE ack; starts a receive over on a repeated MISSION_COUNT; gives up
-  a receive after ``transfer_timeout_s`` without a new item, with MAV_MISSION_OPERATION_CANCELLED;
+* ``ardupilot`` (as ArduCopter 4.7 does in SITL, which a test compares it with item by item):
+  heartbeats as ArduPilot (MAV_AUTOPILOT_ARDUPILOTMEGA); requests items with the legacy
+  MISSION_REQUEST and re-requests every second; answers an out-of-sequence item with a non-fatal
+  MAV_MISSION_INVALID_SEQUENCE ack and an item outside a receive (a repeated last item too)
+  with MAV_MISSION_ERROR; starts a receive over on a repeated MISSION_COUNT; gives a receive up
+  after ``transfer_timeout_s`` (8 s) without a new item, with MAV_MISSION_OPERATION_CANCELLED;
   is not atomic (MISSION_COUNT truncates the stored mission, items replace slots one by one, a
-  failed upload leaves a partial mission); stores altitudes in centimetres; on download, seq 0 is
-  rewritten to its home (by default: where the last uploaded seq 0 put it); ignores a repeated
-  last item after an upload.
+  failed upload leaves a partial mission; an item 0 sent to an empty mission is appended after
+  the home slot, as the firmware does); keeps every item as the firmware keeps it
+  (:mod:`gcs_planner.mavlink.firmware`: parameters converted or dropped, centimetre altitudes,
+  frames of commands without a location) and refuses what it refuses; on download, seq 0 is its
+  home, 0/0/0 while it has none (``home=None``: no GPS fix yet).
 * ``px4``: heartbeats as PX4; MISSION_REQUEST_INT; ignores out-of-sequence items; answers a
   repeated MISSION_COUNT by re-requesting item 0 if it has none yet, else with
   MAV_MISSION_ERROR ("busy"), and goes on; drops a receive silently after
-  ``transfer_timeout_s`` without hearing an item or a COUNT; acks an item outside a receive with
-  MAV_MISSION_ERROR, except a repeated last item, which it re-acks ACCEPTED (a lost final ACK);
-  keeps the old mission until an upload completes; refuses terrain frames with
+  ``transfer_timeout_s`` (5 s) without hearing an item or a COUNT; acks an item outside a
+  receive with MAV_MISSION_ERROR, except a repeated last item, which it re-acks ACCEPTED (a lost
+  final ACK); keeps the old mission until an upload completes; refuses terrain frames with
   MAV_MISSION_UNSUPPORTED_FRAME. (PX4's mavlink_mission.cpp does each of these.)
 
+Both answer MAV_CMD_REQUEST_MESSAGE for HOME_POSITION and GLOBAL_POSITION_INT (once they have a
+``home``; the ack comes either way, as ArduPilot's does).
+
 Faults act on whole messages, each way: loss, duplicates, reordering (a message held back so
-later ones overtake it), a fixed delay, and a chosen MAV_MISSION_RESULT at a chosen seq.
+later ones overtake it), a fixed delay, and a chosen MAV_MISSION_RESULT at a chosen seq (for the
+first ``result_times`` uploads that reach it).
 """
 
 from __future__ import annotations
@@ -31,16 +39,19 @@ import random
 import threading
 import time
 from collections import Counter
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Literal
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_planner.errors import LinkError
-from gcs_planner.geo import GeoPoint, from_e7, to_e7
+from gcs_planner.geo import GeoPoint, to_e7
+from gcs_planner.mavlink.firmware import ARDUPILOT, storage_model
 from gcs_planner.mavlink.link import PymavlinkLink, parse_endpoint
 from gcs_planner.mavlink.wire import (
+    GLOBAL_POSITION_INT_ID,
+    HOME_POSITION_ID,
     MAV_MISSION_ACCEPTED,
     MAV_MISSION_INVALID_SEQUENCE,
     MAV_MISSION_OPERATION_CANCELLED,
@@ -63,9 +74,13 @@ from gcs_planner.mission.items import (
     SUPPORTED_FRAMES,
     TERRAIN_FRAMES,
     MissionItem,
+    float32,
 )
 
 Flavour = Literal["ardupilot", "px4"]
+#: (re-request interval, receive timeout) of each flavour, seconds (ArduPilot's
+#: MissionItemProtocol: 1 s and 8 s; PX4's mavlink_mission: 250 ms and 5 s).
+TIMERS: dict[str, tuple[float, float]] = {"ardupilot": (1.0, 8.0), "px4": (0.25, 5.0)}
 
 
 @dataclass(frozen=True)
@@ -82,6 +97,7 @@ class Faults:
     delay_s: float = 0.0
     result: str | int | None = None
     result_seq: int | None = None
+    result_times: int | None = None
     seed: int | None = None
 
     def __post_init__(self) -> None:
@@ -93,6 +109,8 @@ class Faults:
             raise ValueError("delay_s must be >= 0")
         if self.result is not None:
             result_code(self.result)
+        if self.result_times is not None and self.result_times < 0:
+            raise ValueError("result_times must be >= 0")
 
 
 class FaultyChannel:
@@ -147,18 +165,20 @@ class MockAutopilot:
 
     def __init__(self, listen: str = "udpin:127.0.0.1:0", *, flavour: Flavour = "px4",
                  faults: Faults | None = None, system: int = 1, component: int = 1,
-                 request_interval_s: float = 0.25, transfer_timeout_s: float = 5.0,
-                 heartbeat_interval_s: float = 1.0, home: GeoPoint | None = None,
-                 capacity: int = 1000) -> None:
+                 request_interval_s: float | None = None,
+                 transfer_timeout_s: float | None = None, heartbeat_interval_s: float = 1.0,
+                 home: GeoPoint | None = None, capacity: int = 1000) -> None:
         if flavour not in ("ardupilot", "px4"):
             raise ValueError(f"flavour must be 'ardupilot' or 'px4', got {flavour!r}")
-        self.scheme, self.host, _ = parse_endpoint(listen)
+        parsed = parse_endpoint(listen)
+        self.scheme, self.host = parsed.scheme, parsed.host
         self.listen = listen
         self.flavour: Flavour = flavour
         self.faults = faults or Faults()
         self.system, self.component = system, component
-        self.request_interval_s = request_interval_s
-        self.transfer_timeout_s = transfer_timeout_s
+        interval, timeout = TIMERS[flavour]
+        self.request_interval_s = interval if request_interval_s is None else request_interval_s
+        self.transfer_timeout_s = timeout if transfer_timeout_s is None else transfer_timeout_s
         self.heartbeat_interval_s = heartbeat_interval_s
         self.home = home
         self.capacity = capacity
@@ -168,6 +188,7 @@ class MockAutopilot:
         self._missions: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
         self._receiving: _Receiving | None = None
         self._completed: tuple[int, int] | None = None  # (mission_type, count) of the last upload
+        self._results_given = 0
         self._partner = (255, 190)
         rng = random.Random(self.faults.seed)
         f = self.faults
@@ -223,13 +244,16 @@ class MockAutopilot:
         return f"{peer}:{self.host}:{self.port}"
 
     def mission(self, mission_type: int = 0) -> list[MissionItem]:
-        """What the vehicle stores now (as uploaded, before any home rewrite)."""
+        """What the vehicle stores now (ArduPilot: as it keeps items, seq 0 the home slot as
+        uploaded, before the read-back puts its home there)."""
         with self._lock:
             return list(self._missions.get(mission_type, []))
 
     def set_mission(self, items: list[MissionItem], mission_type: int = 0) -> None:
+        """Store ``items`` as if uploaded (ArduPilot: as the firmware keeps them)."""
+        model = storage_model(self.flavour)
         with self._lock:
-            self._missions[mission_type] = list(items)
+            self._missions[mission_type] = [model.stored(item) for item in items]
 
     # --- the loop ---
     def _run(self) -> None:
@@ -264,7 +288,11 @@ class MockAutopilot:
                     self._inbound.push(msg, time.monotonic())
 
     def _next_timer(self) -> float:
-        return self._receiving.next_request_at if self._receiving else math.inf
+        receiving = self._receiving
+        if receiving is None:
+            return math.inf
+        return min(receiving.next_request_at,
+                   receiving.last_heard + self.transfer_timeout_s + 1e-6)
 
     def _emit(self, msg: Message, now: float) -> None:
         self._outbound.push(msg, now)
@@ -308,19 +336,34 @@ class MockAutopilot:
             self._on_command(msg, now)
 
     def _on_command(self, msg: Message, now: float) -> None:
-        accepted = (int(msg.command) == int(mavlink.MAV_CMD_REQUEST_MESSAGE)
-                    and int(msg.param1) == int(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
+        wanted = int(msg.param1)
+        requests_message = int(msg.command) == int(mavlink.MAV_CMD_REQUEST_MESSAGE)
+        known = requests_message and wanted in (int(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
+                                                HOME_POSITION_ID, GLOBAL_POSITION_INT_ID)
         self._emit(mavlink.MAVLink_command_ack_message(
-            int(msg.command), int(mavlink.MAV_RESULT_ACCEPTED if accepted
+            int(msg.command), int(mavlink.MAV_RESULT_ACCEPTED if known
                                   else mavlink.MAV_RESULT_UNSUPPORTED),
             0, 0, *self._partner), now)
-        if accepted:
+        if not known:
+            return
+        if wanted == int(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION):
             capabilities = int(mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
                                | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
                                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
             self._emit(mavlink.MAVLink_autopilot_version_message(
                 capabilities, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18), now)
+            return
+        home = self.home
+        if home is None:    # no GPS fix: acked, and nothing sent
+            return
+        lat, lon, alt_mm = to_e7(home.lat), to_e7(home.lon), round(home.alt_amsl_m * 1000)
+        if wanted == HOME_POSITION_ID:
+            self._emit(mavlink.MAVLink_home_position_message(
+                lat, lon, alt_mm, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0), now)
+        else:
+            self._emit(mavlink.MAVLink_global_position_int_message(
+                int(now * 1000) & 0xFFFFFFFF, lat, lon, alt_mm, 0, 0, 0, 0, 0), now)
 
     def _request(self, receiving: _Receiving, now: float) -> None:
         seq = len(receiving.items)
@@ -359,6 +402,9 @@ class MockAutopilot:
         f = self.faults
         if f.result is None or f.result_seq != seq:
             return None
+        if f.result_times is not None and self._results_given >= f.result_times:
+            return None
+        self._results_given += 1
         return result_code(f.result)
 
     def _check(self, item: MissionItem) -> int | None:
@@ -373,16 +419,17 @@ class MockAutopilot:
                 return int(mavlink.MAV_MISSION_INVALID_PARAM6_Y)
         if not math.isfinite(item.z):
             return int(mavlink.MAV_MISSION_INVALID_PARAM7)
-        return None
+        return storage_model(self.flavour).refusal(item)
 
     def _on_item(self, msg: Message, mission_type: int, now: float) -> None:
         seq = int(msg.seq)
         receiving = self._receiving
         if receiving is None or receiving.mission_type != mission_type:
-            if self.flavour == "px4":
-                done = self._completed
-                self._ack(MAV_MISSION_ACCEPTED if done == (mission_type, seq + 1)  # a lost ACK
-                          else int(mavlink.MAV_MISSION_ERROR), mission_type, now)  # no transfer
+            done = self._completed
+            if self.flavour == "px4" and done == (mission_type, seq + 1):   # a lost final ACK
+                self._ack(MAV_MISSION_ACCEPTED, mission_type, now)
+            else:                                                           # no transfer
+                self._ack(int(mavlink.MAV_MISSION_ERROR), mission_type, now)
             return
         expected = len(receiving.items)
         if self.flavour == "px4":
@@ -399,14 +446,14 @@ class MockAutopilot:
             self._ack(problem, mission_type, now)
             return
         if self.flavour == "ardupilot":
-            item = replace(item, z=round(item.z * 100.0) / 100.0)
+            item = ARDUPILOT.stored(item)
             stored = self._missions.setdefault(mission_type, [])
             if seq < len(stored):
                 stored[seq] = item
-            else:
+            else:   # AP_Mission::add_cmd writes home first into an empty mission
+                if not stored and mission_type == 0:
+                    stored.append(self._home_item())
                 stored.append(item)
-            if seq == 0 and mission_type == 0 and self.home is None:
-                self.home = GeoPoint(from_e7(item.x), from_e7(item.y), item.z)
         receiving.items.append(item)
         receiving.last_heard = now
         if len(receiving.items) == receiving.count:
@@ -418,29 +465,35 @@ class MockAutopilot:
         else:
             self._request(receiving, now)
 
+    def _home_item(self) -> MissionItem:
+        """Seq 0 as ArduPilot reads it back: its home, or zeros before a GPS fix."""
+        home = self.home
+        x, y, z = (to_e7(home.lat), to_e7(home.lon), float32(home.alt_amsl_m)) if home \
+            else (0, 0, 0.0)
+        return MissionItem(seq=0, frame=MAV_FRAME_GLOBAL, command=MAV_CMD_NAV_WAYPOINT,
+                           current=0, autocontinue=1, param1=0.0, param2=0.0, param3=0.0,
+                           param4=0.0, x=x, y=y, z=z)
+
     def _on_request(self, seq: int, mission_type: int, legacy: bool, now: float) -> None:
         stored = self._missions.get(mission_type, [])
         if not 0 <= seq < len(stored):
             self._ack(MAV_MISSION_INVALID_SEQUENCE, mission_type, now)
             return
-        item = stored[seq]
-        if self.flavour == "ardupilot" and seq == 0 and mission_type == 0 and self.home:
-            home = self.home
-            item = MissionItem(seq=0, frame=MAV_FRAME_GLOBAL, command=MAV_CMD_NAV_WAYPOINT,
-                               current=0, autocontinue=1, param1=0.0, param2=0.0, param3=0.0,
-                               param4=0.0, x=to_e7(home.lat), y=to_e7(home.lon),
-                               z=home.alt_amsl_m)
+        item = stored[seq].with_seq(seq)
+        if self.flavour == "ardupilot" and seq == 0 and mission_type == 0:
+            item = self._home_item()
         make = legacy_item_message if legacy else item_message
         self._emit(make(item, *self._partner), now)
 
     def _tick(self, now: float) -> None:
         receiving = self._receiving
-        if receiving is None or now < receiving.next_request_at:
+        if receiving is None:
             return
         if now - receiving.last_heard > self.transfer_timeout_s:
             self._receiving = None
             if self.flavour == "ardupilot":  # "Mission upload timeout"; PX4 goes idle silently
                 self._ack(MAV_MISSION_OPERATION_CANCELLED, receiving.mission_type, now)
             return
-        self._request(receiving, now)
+        if now >= receiving.next_request_at:
+            self._request(receiving, now)
 

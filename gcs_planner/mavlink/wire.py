@@ -37,6 +37,9 @@ RESULT_NAMES: dict[int, str] = {
     if not str(entry.name).endswith("_ENUM_END")
 }
 
+HOME_POSITION_ID = int(mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+GLOBAL_POSITION_INT_ID = int(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
+
 AUTOPILOT_NAMES = {int(mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA): "ardupilot",
                    int(mavlink.MAV_AUTOPILOT_PX4): "px4"}
 
@@ -135,6 +138,14 @@ def ack_message(target_system: int, target_component: int, result: int,
 def clear_all_message(target_system: int, target_component: int, mission_type: int) -> Message:
     return mavlink.MAVLink_mission_clear_all_message(target_system, target_component,
                                                      mission_type)
+
+
+def request_message_command(target_system: int, target_component: int,
+                            message_id: int) -> Message:
+    """COMMAND_LONG MAV_CMD_REQUEST_MESSAGE: send ``message_id`` once."""
+    return mavlink.MAVLink_command_long_message(
+        target_system, target_component, int(mavlink.MAV_CMD_REQUEST_MESSAGE), 0,
+        float(message_id), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def heartbeat_message(mav_type: int, autopilot: int, *, base_mode: int = 0,

@@ -128,6 +128,7 @@ def build_mission_from_path(scenario: Scenario, path: Sequence[Sequence[float]])
                                   shape=zone.shape))
             if kind == "missile":
                 fence.append(FenceCircle(centre.lat, centre.lon, radius_m, inclusion=False))
-    return Mission(items=items, autopilot=settings.autopilot, home=home,
+    origin = GeoPoint(geo.origin.lat, geo.origin.lon, geo.origin.alt_amsl_m)
+    return Mission(items=items, autopilot=settings.autopilot, home=home, origin=origin,
                    altitude_frame=settings.altitude_frame, name=scenario.name, path=points,
                    threats=threats, fence=fence, speed_m_s=settings.speed_m_s)

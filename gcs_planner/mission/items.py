@@ -125,10 +125,6 @@ class MissionItem:
             raise MissionError(f"mission item fields must be numbers: {doc!r}") from None
         return cls(**values)
 
-    def same_on_wire(self, other: MissionItem) -> bool:
-        """Every field equal as MAVLink carries it (floats as float32, NaN == NaN)."""
-        return self.differences(other) == []
-
     def differences(self, other: MissionItem) -> list[str]:
         out: list[str] = []
         for key in FIELDS:
@@ -169,6 +165,7 @@ class Mission:
     items: list[MissionItem]
     autopilot: Autopilot = "ardupilot"
     home: GeoPoint | None = None
+    origin: GeoPoint | None = None
     altitude_frame: str = "relative"
     name: str = "mission"
     path: list[GeoPoint] = field(default_factory=list)

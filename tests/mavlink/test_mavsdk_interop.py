@@ -16,7 +16,8 @@ from typing import Any
 import pytest
 from mavlink_helpers import make_result, straight_path
 
-from gcs_planner.mavlink import MockAutopilot, upload_mission
+from gcs_planner.mavlink import MockAutopilot, compare_items, upload_mission
+from gcs_planner.mavlink.firmware import storage_model
 from gcs_planner.mission import build_mission
 from gcs_planner.mission.items import FIELDS, MissionItem
 
@@ -85,13 +86,15 @@ def test_mavsdk_mission_raw_server_receives_every_field_of_every_item_exactly() 
 
 
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-def test_mavsdk_mission_raw_downloads_a_mission_from_our_mock(flavour: str) -> None:
+def test_mavsdk_mission_raw_downloads_a_mission_from_our_mock_and_uploads_to_it(
+        flavour: str) -> None:
     mission = build_mission(make_result(straight_path(6), autopilot=flavour))
+    assert mission.home is not None
     port = free_udp_port()
     with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as sdk:
         assert sdk.add_any_connection(f"udpin://127.0.0.1:{port}").name == "SUCCESS"
         with MockAutopilot(f"udpout:127.0.0.1:{port}", flavour=flavour,  # type: ignore[arg-type]
-                           heartbeat_interval_s=0.2) as mock:
+                           heartbeat_interval_s=0.2, home=mission.home) as mock:
             mock.set_mission(list(mission.items))
             system = sdk.first_autopilot(5.0)
             assert system is not None
@@ -105,9 +108,13 @@ def test_mavsdk_mission_raw_downloads_a_mission_from_our_mock(flavour: str) -> N
             raw.upload_mission(items)
             stored = mock.mission()
             raw.destroy()
-    assert len(downloaded) == len(mission.items)
-    for ours, theirs in zip(mission.items, downloaded, strict=True):
-        assert same(ours, theirs) == [], ours
+    back = [as_item(raw_item) for raw_item in downloaded]
+    assert compare_items(mission.items, back, flavour=flavour) == []
     assert len(stored) == 3
+    model = storage_model(flavour)
     for ours, theirs in zip(stored, items, strict=True):
-        assert same(ours, theirs) == []
+        assert same(ours, model.stored(as_item(theirs))) == []
+
+
+def as_item(raw: Any) -> MissionItem:
+    return MissionItem(**{key: getattr(raw, key) for key in FIELDS})

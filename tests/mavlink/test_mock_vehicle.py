@@ -59,7 +59,7 @@ def test_ardupilot_starts_over_on_a_repeated_count() -> None:
 
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_a_receive_is_dropped_after_the_transfer_timeout(flavour: str) -> None:
-    """PX4 drops it silently ("Operation timeout"), ArduPilot acks OPERATION_CANCELLED; PX4
+    """PX4 drops it silently ("Operation timeout"), ArduPilot acks OPERATION_CANCELLED; either
     then acks a stray item MAV_MISSION_ERROR."""
     mock = MockAutopilot(flavour=flavour, transfer_timeout_s=1.0,  # type: ignore[arg-type]
                          request_interval_s=0.25)
@@ -73,7 +73,7 @@ def test_a_receive_is_dropped_after_the_transfer_timeout(flavour: str) -> None:
     cancelled = ("MISSION_ACK", int(mavlink.MAV_MISSION_OPERATION_CANCELLED))
     assert acks == ([] if flavour == "px4" else [cancelled])
     send_items(mock, range(2, 3), 2.0)
-    assert replies(mock) == ([ERROR] if flavour == "px4" else [])
+    assert replies(mock) == [ERROR]
 
 
 def test_px4_counts_any_item_of_the_transfer_as_heard() -> None:
@@ -93,3 +93,37 @@ def test_px4_re_acks_a_repeated_last_item_and_acks_any_other_stray_item_with_err
     send_items(mock, range(4, 5), 0.002)
     send_items(mock, range(3, 4), 0.003)
     assert replies(mock) == [ACCEPTED, ERROR]
+
+
+def test_ardupilot_acks_a_repeated_last_item_with_mission_error_as_the_firmware_does() -> None:
+    """ArduCopter in SITL: its ACK goes out once; done receiving, any item draws ERROR."""
+    mock = MockAutopilot(flavour="ardupilot")
+    mock._handle(from_gcs(count_message(1, 1, 5, 0)), 0.0)
+    send_items(mock, range(5), 0.001)
+    assert replies(mock)[-1] == ACCEPTED
+    send_items(mock, range(4, 5), 0.002)
+    assert replies(mock) == [ERROR]
+
+
+def test_ardupilot_re_requests_every_second_and_cancels_after_8_s_without_an_item() -> None:
+    mock = MockAutopilot(flavour="ardupilot")
+    mock._handle(from_gcs(count_message(1, 1, 3, 0)), 0.0)
+    for k in range(1, 8):
+        mock._tick(k + 0.0001)
+    assert replies(mock) == [("MISSION_REQUEST", 0)] * 8
+    mock._tick(8.0)
+    assert replies(mock) == []
+    mock._tick(8.01)
+    assert replies(mock) == [("MISSION_ACK", int(mavlink.MAV_MISSION_OPERATION_CANCELLED))]
+
+
+def test_ardupilot_appends_an_item_0_sent_to_an_empty_mission_after_its_home_slot() -> None:
+    """What ArduCopter does (AP_Mission writes home into an empty mission first): a one-item
+    mission uploaded onto an empty one reads back as two items."""
+    mock = MockAutopilot(flavour="ardupilot")
+    mock._handle(from_gcs(count_message(1, 1, 1, 0)), 0.0)
+    send_items(mock, range(1), 0.001)
+    assert [item.x for item in mock.mission()] == [0, simple_items(1)[0].x]
+    mock._handle(from_gcs(count_message(1, 1, 1, 0)), 0.01)
+    send_items(mock, range(1), 0.011)
+    assert len(mock.mission()) == 1

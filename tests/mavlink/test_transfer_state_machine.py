@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import random
+import statistics
 from functools import partial
 from typing import Any
 
@@ -22,11 +23,14 @@ from gcs_planner.mavlink import (
     UploadOperation,
     compare_items,
 )
-from gcs_planner.mavlink.transfer import UploadStep
+from gcs_planner.mavlink.transfer import RoundTripTimer, UploadStep
 from gcs_planner.mavlink.wire import RESULT_NAMES, item_message
 
 GCS = (255, 190)
-SETTINGS = TransferSettings(timeout_s=1.5, item_timeout_s=0.25, retries=5)
+#: The defaults: a first resend timeout of 1 s, then the measured round trip (>= 0.2 s).
+SETTINGS = TransferSettings()
+MAV_MISSION_ERROR = int(mavlink.MAV_MISSION_ERROR)
+MAV_MISSION_OPERATION_CANCELLED = int(mavlink.MAV_MISSION_OPERATION_CANCELLED)
 
 
 def request(seq: int, mission_type: int = 0, legacy: bool = False) -> Any:
@@ -41,46 +45,101 @@ def ack(result: int = 0, mission_type: int = 0) -> Any:
 
 class Vehicle:
     """A scripted vehicle: requests items in order, acks after the last; ``drop`` decides which
-    of the ground station's messages are lost (by their index in the conversation)."""
+    of the ground station's messages are lost (by their index in the conversation); ``delay``
+    is its answer's delay (the round trip). After the upload, a repeated last item is re-acked
+    (``idle="reack"``, PX4), acked MAV_MISSION_ERROR (``"error"``, ArduPilot) or ignored."""
 
     def __init__(self, count_expected: int, *, legacy: bool = False, drop: set[int] | None = None,
-                 final_ack: bool = True, reack: bool = True) -> None:
+                 final_ack: bool = True, idle: str = "reack", delay: float = 0.001) -> None:
         self.count = count_expected
         self.legacy = legacy
         self.drop = drop or set()
         self.final_ack = final_ack
-        self.reack = reack
-        self.seen = 0
+        self.idle = idle
+        self.delay = delay
+        self.index = 0
         self.next = 0
         self.got: list[int] = []
+        self.counts = 0
 
     def __call__(self, msg: Any, link: FakeLink) -> None:
-        index, self.seen = self.seen, self.seen + 1
+        index, self.index = self.index, self.index + 1
         if msg.get_type() == "HEARTBEAT" or index in self.drop:
             return
         if msg.get_type() == "MISSION_COUNT":
             self.next = 0
-            link.reply(request(0, legacy=self.legacy), after=0.001)
+            self.counts += 1
+            link.reply(request(0, legacy=self.legacy), after=self.delay)
         elif msg.get_type() == "MISSION_ITEM_INT":
             if msg.seq != self.next:
-                if self.reack and msg.seq == self.count - 1 and self.next == self.count:
-                    link.reply(ack(), after=0.001)
+                if self.next == self.count and msg.seq == self.count - 1:
+                    if self.idle == "reack":
+                        link.reply(ack(), after=self.delay)
+                    elif self.idle == "error":
+                        link.reply(ack(MAV_MISSION_ERROR), after=self.delay)
                 return
             self.got.append(msg.seq)
             self.next += 1
             if self.next < self.count:
-                link.reply(request(self.next, legacy=self.legacy), after=0.001)
+                link.reply(request(self.next, legacy=self.legacy), after=self.delay)
             elif self.final_ack:
-                link.reply(ack(), after=0.001)
+                link.reply(ack(), after=self.delay)
 
 
-def run_upload(n: int, vehicle: Any, clock: FakeClock, **kw: Any) -> tuple[UploadOperation,
-                                                                            FakeLink]:
+def run_upload(n: int, vehicle: Any, clock: FakeClock, settings: TransferSettings = SETTINGS,
+               **kw: Any) -> tuple[UploadOperation, FakeLink]:
     link = FakeLink(clock, vehicle)
-    op = UploadOperation(simple_items(n), link.send, clock, Target(1, 1), settings=SETTINGS, **kw)
+    op = UploadOperation(simple_items(n), link.send, clock, Target(1, 1), settings=settings, **kw)
     Driver(link, clock).run(op)
     return op, link
 
+
+def sent_seqs(link: FakeLink) -> list[int]:
+    return [m.seq for m in link.sent if m.get_type() == "MISSION_ITEM_INT"]
+
+
+# --- the resend timer ---
+
+def test_the_resend_timeout_starts_at_one_second_before_any_round_trip_is_measured() -> None:
+    assert RoundTripTimer(SETTINGS).timeout() == 1.0
+
+
+def test_the_resend_timeout_follows_the_smoothed_round_trip_and_its_variation() -> None:
+    timer = RoundTripTimer(SETTINGS)
+    timer.sample(0.4)
+    assert (timer.srtt, timer.rttvar) == (0.4, 0.2)
+    assert timer.timeout() == pytest.approx(0.4 + 4 * 0.2)
+    timer.sample(0.2)   # RFC 6298: rttvar = 3/4 rttvar + 1/4 |srtt - r|, srtt = 7/8 srtt + 1/8 r
+    assert timer.rttvar == pytest.approx(0.75 * 0.2 + 0.25 * 0.2)
+    assert timer.srtt == pytest.approx(0.875 * 0.4 + 0.125 * 0.2)
+    assert timer.timeout() == pytest.approx(timer.srtt + 4 * timer.rttvar)
+
+
+def test_the_resend_timeout_is_kept_within_its_bounds() -> None:
+    timer = RoundTripTimer(SETTINGS)
+    for _ in range(20):
+        timer.sample(0.001)
+    assert timer.timeout() == SETTINGS.min_timeout_s
+    timer.sample(30.0)
+    assert timer.timeout() == SETTINGS.max_timeout_s
+
+
+def test_the_resend_timeout_doubles_once_after_three_timeouts_in_a_row() -> None:
+    timer = RoundTripTimer(SETTINGS)
+    timer.sample(0.3)
+    base = timer.timeout()
+    timer.expired()
+    timer.expired()
+    assert timer.timeout() == pytest.approx(base)   # a lossy radio fails exchanges twice
+    timer.expired()
+    assert timer.timeout() == pytest.approx(2 * base)
+    timer.expired()
+    assert timer.timeout() == pytest.approx(2 * base)
+    timer.answered()
+    assert timer.timeout() == pytest.approx(base)
+
+
+# --- upload ---
 
 def test_upload_sends_the_count_then_answers_each_request_with_its_item(clock: FakeClock) -> None:
     vehicle = Vehicle(3)
@@ -109,19 +168,71 @@ def test_upload_items_carry_every_field_exactly(clock: FakeClock) -> None:
     assert math.isnan(sent.param4)
 
 
-def test_upload_resends_the_count_when_the_first_request_is_lost(clock: FakeClock) -> None:
+def test_upload_measures_the_round_trip_of_every_exchange_sent_once(clock: FakeClock) -> None:
+    op, _link = run_upload(4, Vehicle(4, delay=0.3), clock)
+    assert op.rtt.samples == 5   # COUNT -> request 0, each item -> the next request / the ACK
+    assert op.rtt.srtt == pytest.approx(0.3)
+
+
+def test_upload_resends_the_count_after_the_first_timeout_when_the_first_request_is_lost(
+        clock: FakeClock) -> None:
     start = clock.now()
     op, link = run_upload(2, Vehicle(2, drop={0}), clock)
     assert op.finished
     assert link.sent_types()[:2] == ["MISSION_COUNT", "MISSION_COUNT"]
-    assert clock.now() - start == pytest.approx(1.5, abs=0.01)
+    assert clock.now() - start == pytest.approx(1.0, abs=0.01)
     assert op.stats.resends == 1
 
 
-def test_upload_resends_the_requested_item_on_timeout(clock: FakeClock) -> None:
-    op, link = run_upload(3, Vehicle(3, drop={2}), clock)  # item 1 is lost
+def test_upload_resends_after_the_measured_round_trip_not_a_fixed_timeout(
+        clock: FakeClock) -> None:
+    """Round trips of 0.3 s measured on the first exchanges set the timeout near 0.3 + 4 x
+    variation; a lost item is re-sent after that, not after the first timeout of 1 s."""
+    vehicle = Vehicle(6, delay=0.15, drop={4})    # item 3 is lost
+    sent_at: dict[int, list[float]] = {}
+    link = FakeLink(clock, vehicle)
+
+    def send(msg: Any) -> None:
+        if msg.get_type() == "MISSION_ITEM_INT":
+            sent_at.setdefault(int(msg.seq), []).append(clock.now())
+        link.send(msg)
+    op = UploadOperation(simple_items(6), send, clock, Target(1, 1), settings=SETTINGS)
+    Driver(link, clock).run(op)
     assert op.finished
-    assert [m.seq for m in link.sent[1:]] == [0, 1, 1, 2]
+    waited = sent_at[3][1] - sent_at[3][0]
+    assert waited == pytest.approx(op.rtt.srtt + 4 * op.rtt.rttvar, abs=0.05)
+    assert waited < 0.5
+
+
+def test_upload_resends_the_item_and_the_one_after_it_on_a_timeout(clock: FakeClock) -> None:
+    """Item 1 is lost: on the timeout it goes out again with item 2 right behind it, which the
+    vehicle takes at once after item 1."""
+    op, link = run_upload(3, Vehicle(3, drop={2}), clock)
+    assert op.finished
+    assert sent_seqs(link)[:4] == [0, 1, 1, 2]
+
+
+def test_upload_does_not_wait_for_the_vehicle_to_re_request_when_its_request_was_lost(
+        clock: FakeClock) -> None:
+    """The vehicle took item 1 but its request for 2 was lost (here: its re-request timer is
+    1 s, as ArduPilot's). The item sent behind the re-sent item 1 is the one it wants: it takes
+    it and asks for 3, one resend timeout later, not a second later."""
+    state = {"dropped": False}
+
+    class LosesOneRequest(Vehicle):
+        def __call__(self, msg: Any, link: FakeLink) -> None:
+            if msg.get_type() == "MISSION_ITEM_INT" and msg.seq == 1 and not state["dropped"]:
+                state["dropped"] = True
+                self.got.append(1)
+                self.next = 2        # takes item 1; its request for 2 never arrives
+                return
+            super().__call__(msg, link)
+    vehicle = LosesOneRequest(4, delay=0.05)
+    start = clock.now()
+    op, link = run_upload(4, vehicle, clock)
+    assert op.finished and vehicle.got == [0, 1, 2, 3]
+    assert sent_seqs(link)[:5] == [0, 1, 1, 2, 3]
+    assert clock.now() - start < 0.8
 
 
 def test_upload_answers_a_repeated_request_with_the_same_item_again(clock: FakeClock) -> None:
@@ -139,7 +250,7 @@ def test_upload_answers_a_repeated_request_with_the_same_item_again(clock: FakeC
             items_seen["n"] += 1
     op, link = run_upload(2, vehicle, clock)
     assert op.finished
-    assert [m.seq for m in link.sent[1:]] == [0, 0, 1]
+    assert sent_seqs(link) == [0, 0, 1]
     assert op.stats.duplicate_requests == 1
 
 
@@ -155,7 +266,7 @@ def test_upload_ignores_stale_requests_for_lower_seqs_other_than_0(clock: FakeCl
             link.reply(ack(), after=0.001)
     op, link = run_upload(4, vehicle, clock)
     assert op.finished
-    assert [m.seq for m in link.sent[1:]] == [0, 1, 2, 3]
+    assert sent_seqs(link) == [0, 1, 2, 3]
     assert op.stats.ignored == 1
 
 
@@ -178,7 +289,7 @@ def test_upload_answers_a_late_copy_of_the_first_request_and_goes_on(clock: Fake
                 link.reply(request(0), after=0.002)  # a late copy of the first request
     op, link = run_upload(3, vehicle, clock)
     assert op.finished and op.vehicle_restarts == 1
-    assert [m.seq for m in link.sent[1:]] == [0, 1, 0, 2]
+    assert sent_seqs(link) == [0, 1, 0, 2]
 
 
 def test_upload_ignores_requests_that_skip_ahead(clock: FakeClock) -> None:
@@ -191,7 +302,7 @@ def test_upload_ignores_requests_that_skip_ahead(clock: FakeClock) -> None:
         elif msg.get_type() == "MISSION_ITEM_INT":
             link.reply(ack(), after=0.001)
     op, link = run_upload(3, vehicle, clock)
-    assert [m.seq for m in link.sent[1:]] == [0, 1, 2]
+    assert sent_seqs(link) == [0, 1, 2]
     assert op.finished
 
 
@@ -205,7 +316,7 @@ def test_upload_ignores_an_accepted_ack_before_the_last_item(clock: FakeClock) -
         elif msg.get_type() == "MISSION_ITEM_INT":
             link.reply(ack(), after=0.001)
     op, link = run_upload(2, vehicle, clock)
-    assert op.finished and [m.seq for m in link.sent[1:]] == [0, 1]
+    assert op.finished and sent_seqs(link) == [0, 1]
 
 
 def test_upload_treats_invalid_sequence_acks_as_not_fatal(clock: FakeClock) -> None:
@@ -221,8 +332,9 @@ def test_upload_treats_invalid_sequence_acks_as_not_fatal(clock: FakeClock) -> N
     assert op.finished and op.stats.nonfatal_acks == 1
 
 
-#: All but ACCEPTED, INVALID_SEQUENCE and ERROR (held back: see the tests below) end an upload.
-FATAL = sorted(code for code in RESULT_NAMES if code not in (0, 1, 13))
+#: All but ACCEPTED, ERROR (held back), INVALID_SEQUENCE and OPERATION_CANCELLED (started
+#: over: see the tests below) end an upload.
+FATAL = sorted(code for code in RESULT_NAMES if code not in (0, 1, 13, 15))
 
 
 @pytest.mark.parametrize("code", FATAL, ids=[RESULT_NAMES[c] for c in FATAL])
@@ -242,16 +354,41 @@ def test_upload_reports_every_mission_result_by_name(clock: FakeClock, code: int
 
 
 def test_upload_survives_a_lost_final_ack_by_resending_the_last_item(clock: FakeClock) -> None:
-    vehicle = Vehicle(2)
-    link = FakeLink(clock, vehicle)
-    vehicle.final_ack = False  # the ACK after the last item is lost; the re-ack arrives
-    op = UploadOperation(simple_items(2), link.send, clock, Target(1, 1), settings=SETTINGS)
-    Driver(link, clock).run(op)
-    assert op.finished
-    assert [m.seq for m in link.sent[1:]] == [0, 1, 1]
+    vehicle = Vehicle(2, final_ack=False)  # the ACK after the last item is lost; a re-ack comes
+    op, link = run_upload(2, vehicle, clock)
+    assert op.finished and op.restarts == 0
+    assert sent_seqs(link) == [0, 1, 1]
 
 
-def test_upload_starts_over_with_the_count_when_the_last_item_gets_no_ack(
+def test_upload_starts_over_when_the_vehicle_answers_the_repeated_last_item_with_an_error(
+        clock: FakeClock) -> None:
+    """ArduPilot sends its ACK once; done receiving, it acks a repeated last item with
+    MAV_MISSION_ERROR. The uploader asks once more with the last item alone (PX4 would re-ack
+    it), and on the second error starts over: the only way to ArduPilot's ACK."""
+    state = {"passes": 0, "done": False}
+
+    def vehicle(msg: Any, link: FakeLink) -> None:
+        if msg.get_type() == "MISSION_COUNT":
+            state["passes"] += 1
+            state["done"] = False
+            link.reply(request(0), after=0.001)
+        elif msg.get_type() == "MISSION_ITEM_INT" and msg.seq == 0 and not state["done"]:
+            link.reply(request(1), after=0.001)
+        elif msg.get_type() == "MISSION_ITEM_INT" and msg.seq == 1:
+            if state["done"]:
+                link.reply(ack(MAV_MISSION_ERROR), after=0.001)   # not receiving
+            else:
+                state["done"] = True
+                if state["passes"] == 2:   # the first pass's ACK is lost
+                    link.reply(ack(), after=0.001)
+    start = clock.now()
+    op, link = run_upload(2, vehicle, clock)
+    assert op.finished and op.restarts == 1 and state["passes"] == 2
+    assert sent_seqs(link) == [0, 1, 1, 1, 0, 1]
+    assert clock.now() - start < 1.0
+
+
+def test_upload_starts_over_when_the_vehicle_says_nothing_after_the_last_item(
         clock: FakeClock) -> None:
     state = {"passes": 0}
 
@@ -263,23 +400,67 @@ def test_upload_starts_over_with_the_count_when_the_last_item_gets_no_ack(
             link.reply(request(1), after=0.001)
         elif msg.get_type() == "MISSION_ITEM_INT" and state["passes"] == 2:
             link.reply(ack(), after=0.001)
+    start = clock.now()
     op, link = run_upload(2, vehicle, clock)
     assert op.finished and op.restarts == 1
-    assert link.sent_types() == ["MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM_INT",
-                                 "MISSION_ITEM_INT", "MISSION_COUNT", "MISSION_ITEM_INT",
-                                 "MISSION_ITEM_INT"]
+    assert link.sent_types()[-3:] == ["MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM_INT"]
+    assert clock.now() - start == pytest.approx(op.restart_silence_s, abs=0.5)
 
 
-def test_upload_gives_up_after_the_retries_with_a_timeout_error(clock: FakeClock) -> None:
+def test_upload_starts_over_when_the_vehicle_cancels_the_transfer(clock: FakeClock) -> None:
+    """ArduPilot cancels a receive that got no item for 8 s (MAV_MISSION_OPERATION_CANCELLED);
+    the uploader starts it over at once and finishes."""
+    state = {"cancelled": False}
+
+    def vehicle(msg: Any, link: FakeLink) -> None:
+        if msg.get_type() == "MISSION_COUNT":
+            link.reply(request(0), after=0.001)
+        elif msg.get_type() == "MISSION_ITEM_INT" and msg.seq == 1 and not state["cancelled"]:
+            state["cancelled"] = True
+            link.reply(ack(MAV_MISSION_OPERATION_CANCELLED), after=0.001)
+        elif msg.get_type() == "MISSION_ITEM_INT" and msg.seq < 2:
+            link.reply(request(msg.seq + 1), after=0.001)
+        elif msg.get_type() == "MISSION_ITEM_INT":
+            link.reply(ack(), after=0.001)
     start = clock.now()
-    with pytest.raises(TransferTimeout, match="did not answer MISSION_COUNT") as info:
-        run_upload(2, lambda msg, link: None, clock)
-    assert clock.now() - start == pytest.approx(1.5 * 6, abs=0.01)
+    op, link = run_upload(3, vehicle, clock)
+    assert op.finished and op.cancelled == 1 and op.restarts == 1
+    assert sent_seqs(link) == [0, 1, 0, 1, 2]
+    assert clock.now() - start < 0.1
+
+
+def test_upload_gives_up_on_a_silent_vehicle_after_the_stall_timeout(clock: FakeClock) -> None:
+    start = clock.now()
+    with pytest.raises(TransferTimeout, match=r"did not answer MISSION_COUNT \(10 s\)") as info:
+        _op, link = run_upload(2, lambda msg, link: None, clock)
+    assert clock.now() - start == pytest.approx(10.0, abs=0.01)
     assert not info.value.partial
 
 
+def test_upload_resends_to_a_silent_vehicle_until_the_stall_timeout(
+        clock: FakeClock) -> None:
+    link = FakeLink(clock, lambda msg, lk: None)
+    counts: list[float] = []
+    op = UploadOperation(simple_items(2), lambda m: (counts.append(clock.now()), link.send(m)),
+                         clock, Target(1, 1), settings=SETTINGS)
+    with pytest.raises(TransferTimeout):
+        Driver(link, clock).run(op)
+    gaps = [b - a for a, b in zip(counts, counts[1:], strict=False)]
+    assert gaps == pytest.approx([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])   # then the stall timeout
+
+
+def test_upload_keeps_going_while_it_progresses_and_stops_at_its_deadline(
+        clock: FakeClock) -> None:
+    """A vehicle that takes an item every 3 s never stalls (10 s), but the upload gives up at
+    its deadline and says where it was."""
+    op_settings = TransferSettings(deadline_s=20.0)
+    with pytest.raises(TransferTimeout, match=r"deadline of 20 s at item \d of 12") as info:
+        run_upload(12, Vehicle(12, delay=3.0), clock, settings=op_settings)
+    assert info.value.partial
+
+
 def test_upload_that_stalls_midway_says_the_mission_may_be_partial(clock: FakeClock) -> None:
-    vehicle = Vehicle(3, drop=set(range(2, 100)))
+    vehicle = Vehicle(3, drop=set(range(2, 10**6)))
     with pytest.raises(TransferTimeout, match="partial") as info:
         run_upload(3, vehicle, clock)
     assert info.value.partial
@@ -296,7 +477,7 @@ def test_upload_ignores_messages_for_another_mission_type_or_partner(clock: Fake
             link.reply(ack(), after=0.001)
     op, link = run_upload(1, vehicle, clock)
     assert op.finished and op.stats.ignored == 3
-    assert [m.seq for m in link.sent[1:]] == [0]
+    assert sent_seqs(link) == [0]
 
 
 def test_upload_of_zero_items_finishes_on_the_ack(clock: FakeClock) -> None:
@@ -314,32 +495,66 @@ def test_upload_reports_progress(clock: FakeClock) -> None:
     assert [d for _, d, _ in seen] == [0, 0, 1, 2, 3]
 
 
+# --- download ---
+
 def item_reply(item: Any) -> Any:
     return item_message(item, *GCS)
 
 
-def run_download(vehicle: Any, clock: FakeClock) -> tuple[DownloadOperation, FakeLink]:
+def run_download(vehicle: Any, clock: FakeClock, window: int = 1
+                 ) -> tuple[DownloadOperation, FakeLink]:
     link = FakeLink(clock, vehicle)
-    op = DownloadOperation(link.send, clock, Target(1, 1), settings=SETTINGS)
+    op = DownloadOperation(link.send, clock, Target(1, 1),
+                           settings=TransferSettings(window=window))
     Driver(link, clock).run(op)
     return op, link
 
 
-def test_download_requests_each_item_and_acks_at_the_end(clock: FakeClock) -> None:
-    items = simple_items(3)
+def answering(items: list[Any], *, lose: set[int] | None = None, delay: float = 0.001) -> Any:
+    """A vehicle that answers every request (ArduPilot); the first answer for each seq in
+    ``lose`` is lost."""
+    lost = set(lose or ())
 
     def vehicle(msg: Any, link: FakeLink) -> None:
         if msg.get_type() == "MISSION_REQUEST_LIST":
-            link.reply(mavlink.MAVLink_mission_count_message(*GCS, 3, 0), after=0.001)
+            link.reply(mavlink.MAVLink_mission_count_message(*GCS, len(items), 0), after=delay)
         elif msg.get_type() == "MISSION_REQUEST_INT":
-            link.reply(item_reply(items[msg.seq]), after=0.001)
-    op, link = run_download(vehicle, clock)
+            if msg.seq in lost:
+                lost.discard(msg.seq)
+                return
+            link.reply(item_reply(items[msg.seq]), after=delay)
+    return vehicle
+
+
+def test_download_requests_each_item_and_acks_at_the_end(clock: FakeClock) -> None:
+    items = simple_items(3)
+    op, link = run_download(answering(items), clock)
     assert link.sent_types() == ["MISSION_REQUEST_LIST"] + ["MISSION_REQUEST_INT"] * 3 + [
         "MISSION_ACK"]
-    assert compare_items(items, op.items, ardupilot=False) == []
+    assert compare_items(items, op.items, flavour=None) == []
 
 
-def test_download_drops_out_of_sequence_items_and_re_requests(clock: FakeClock) -> None:
+def test_download_keeps_a_window_of_requests_in_flight(clock: FakeClock) -> None:
+    items = simple_items(10)
+    start = clock.now()
+    op, link = run_download(answering(items, delay=0.1), clock, window=4)
+    requests = [m.seq for m in link.sent if m.get_type() == "MISSION_REQUEST_INT"]
+    assert requests == list(range(10))
+    assert compare_items(items, op.items, flavour=None) == []
+    # the list, then ten items four at a time: 1 + ceil(10 / 4) round trips of 0.1 s
+    assert clock.now() - start == pytest.approx(0.1 * 4, abs=0.01)
+
+
+def test_download_takes_items_in_any_order_and_re_requests_only_the_missing_ones(
+        clock: FakeClock) -> None:
+    items = simple_items(6)
+    op, link = run_download(answering(items, lose={1, 4}), clock, window=6)
+    requests = [m.seq for m in link.sent if m.get_type() == "MISSION_REQUEST_INT"]
+    assert requests == [0, 1, 2, 3, 4, 5, 1, 4]
+    assert [it.seq for it in op.items] == list(range(6)) and op.stats.resends == 1
+
+
+def test_download_ignores_duplicate_items(clock: FakeClock) -> None:
     items = simple_items(3)
     state = {"first": True}
 
@@ -372,6 +587,16 @@ def test_download_reports_a_refusal_by_name(clock: FakeClock) -> None:
         run_download(vehicle, clock)
 
 
+def test_download_from_a_silent_vehicle_gives_up_after_the_stall_timeout(
+        clock: FakeClock) -> None:
+    start = clock.now()
+    with pytest.raises(TransferTimeout, match=r"download, MISSION_REQUEST_LIST, nothing for 10"):
+        run_download(lambda msg, link: None, clock)
+    assert clock.now() - start == pytest.approx(10.0, abs=0.01)
+
+
+# --- clear and connect ---
+
 def test_clear_sends_clear_all_and_waits_for_the_ack(clock: FakeClock) -> None:
     sent = {"n": 0}
 
@@ -398,10 +623,11 @@ def test_connect_takes_the_target_from_the_first_autopilot_heartbeat(clock: Fake
     assert (vehicle.system, vehicle.component, vehicle.flavour) == (7, 1, "px4")
 
 
-def test_connect_times_out_with_a_clear_message(clock: FakeClock) -> None:
+def test_connect_times_out_after_the_stall_timeout_with_a_clear_message(
+        clock: FakeClock) -> None:
     start = clock.now()
     link = FakeLink(clock)
-    client = MissionClient(link, clock=clock, settings=TransferSettings(timeout_s=0.5, retries=1),
+    client = MissionClient(link, clock=clock, settings=TransferSettings(stall_timeout_s=1.0),
                            endpoint="udpout:127.0.0.1:9")
     with pytest.raises(TransferTimeout, match=r"no autopilot heartbeat on udpout:127.0.0.1:9 "
                                               r"within 1 s"):
@@ -410,27 +636,7 @@ def test_connect_times_out_with_a_clear_message(clock: FakeClock) -> None:
     assert link.sent_types() == []  # only heartbeats went out
 
 
-def test_compare_items_checks_ardupilot_home_by_position_only() -> None:
-    sent = simple_items(3)
-    got = [sent[0].__class__(**{**sent[0].__dict__, "z": 123.0, "frame": 0}), *sent[1:]]
-    assert compare_items(sent, got, ardupilot=True) == []
-    assert compare_items(sent, got, ardupilot=False) != []
-    moved = [sent[0].__class__(**{**sent[0].__dict__, "x": sent[0].x + 1}), *sent[1:]]
-    assert "home" in compare_items(sent, moved, ardupilot=True)[0]
-
-
-def test_compare_items_reports_a_changed_field_and_a_missing_item() -> None:
-    sent = simple_items(3)
-    changed = [*sent[:2], sent[2].__class__(**{**sent[2].__dict__, "param2": 9.0})]
-    assert compare_items(sent, changed, ardupilot=False) == [
-        "item 2 (MAV_CMD_NAV_WAYPOINT): param2 5.0 != 9.0"]
-    assert "holds 2 items" in compare_items(sent, sent[:2], ardupilot=False)[0]
-
-
 # --- a vehicle with its own timers, as PX4 and ArduPilot receive an upload ---
-
-MAV_MISSION_ERROR = int(mavlink.MAV_MISSION_ERROR)
-
 
 class ModelVehicle:
     """The receive side of a vehicle, with its own re-request timer.
@@ -596,10 +802,11 @@ def test_upload_starts_over_with_the_count_when_the_vehicle_silently_drops_the_t
         clock: FakeClock, idle_items: str) -> None:
     """The link goes dead after item 2 for longer than the vehicle's own transfer timeout
     (PX4: 5 s, shortened here), so the vehicle drops its receive without a word. The uploader
-    re-sends item 2; the vehicle, now idle, acks it MAV_MISSION_ERROR (PX4: then the next
-    timeout starts over) or says nothing (then the uploader starts over once the silence has
-    lasted half its retries); either way it sends the COUNT again instead of re-sending the
-    item until the retries run out, and the vehicle takes the whole mission afresh."""
+    re-sends item 2 (and 3 behind it); the vehicle, now idle, acks them MAV_MISSION_ERROR (then
+    the next timeout starts over) or says nothing (then the uploader starts over once the
+    vehicle has been silent for its restart silence); either way it sends the COUNT again
+    instead of re-sending items until it stalls, and the vehicle takes the whole mission
+    afresh."""
     vehicle = ModelVehicle(5, gives_up_after=1.0, repeated_count="busy", idle_items=idle_items)
     start = clock.now()
     vehicle.outage = (start + 0.0025, start + 1.2)  # from the request for 2 on
@@ -608,14 +815,10 @@ def test_upload_starts_over_with_the_count_when_the_vehicle_silently_drops_the_t
     assert vehicle.gave_up == 1 and vehicle.counts_taken == 2
     assert vehicle.got == [0, 1, 0, 1, 2, 3, 4]
     assert op.restarts == 1
-    resent = 1 if idle_items == "error" else op.silence_limit - 1
-    sent = [(m.get_type(), getattr(m, "seq", None)) for m in link.sent]
-    assert sent[3:5 + resent] == [("MISSION_ITEM_INT", 2)] * (1 + resent) + [
-        ("MISSION_COUNT", None)]
-    assert clock.now() - start == pytest.approx(1.5 * (1 + resent), abs=0.05)
+    assert clock.now() - start < (3.0 if idle_items == "error" else 6.0)
 
 
-def test_upload_reports_a_held_mission_error_by_name_when_the_vehicle_never_goes_on(
+def test_upload_reports_a_mission_error_by_name_when_the_vehicle_fails_at_the_same_item(
         clock: FakeClock) -> None:
     def vehicle(msg: Any, link: FakeLink) -> None:  # fails to store item 1, every time
         if msg.get_type() == "MISSION_COUNT":
@@ -624,37 +827,35 @@ def test_upload_reports_a_held_mission_error_by_name_when_the_vehicle_never_goes
             link.reply(request(1), after=0.001)
         elif msg.get_type() == "MISSION_ITEM_INT":
             link.reply(ack(MAV_MISSION_ERROR), after=0.001)
-    start = clock.now()
     with pytest.raises(TransferRejected) as info:
-        run_upload(3, vehicle, clock)
+        op, _ = run_upload(3, vehicle, clock)
     assert info.value.result == "MAV_MISSION_ERROR" and info.value.partial
     assert "MAV_MISSION_ERROR at item 1" in str(info.value)
-    assert clock.now() - start == pytest.approx(1.5 * 6, abs=0.1)
 
 
-def test_a_mission_error_on_the_count_is_reported_by_name_once_the_retries_run_out(
-        clock: FakeClock) -> None:
+def test_a_mission_error_on_every_count_is_reported_by_name(clock: FakeClock) -> None:
     def vehicle(msg: Any, link: FakeLink) -> None:
         if msg.get_type() == "MISSION_COUNT":
             link.reply(ack(MAV_MISSION_ERROR), after=0.001)
     with pytest.raises(TransferRejected, match="MAV_MISSION_ERROR") as info:
-        run_upload(3, vehicle, clock)
+        _op, link = run_upload(3, vehicle, clock)
     assert not info.value.partial
 
 
 @pytest.mark.parametrize("repeated_count", ["restart", "busy"])
 def test_uploads_to_a_model_vehicle_through_30_percent_loss_and_late_duplicates_end_accepted(
         clock: FakeClock, repeated_count: str) -> None:
-    """The bench's faults (30 % loss each way, 10 % duplicates held back up to 30 ms, the
-    bench's transfer settings), seeded, on the fake clock, against each vehicle model."""
+    """30 % loss each way, 10 % duplicates held back up to 30 ms, the default settings, seeded,
+    on the fake clock, against each vehicle model with ArduPilot's 1 s re-request timer."""
+    durations = []
     for seed in range(40):
-        vehicle = ModelVehicle(8, repeated_count=repeated_count, gives_up_after=5.0,
-                               faults=random.Random(seed))
-        link = FakeLink(clock, vehicle)
-        op = UploadOperation(simple_items(8), link.send, clock, Target(1, 1),
-                             settings=TransferSettings(timeout_s=0.15, retries=30))
-        Driver(link, clock).run(op)
+        vehicle = ModelVehicle(8, interval=1.0, repeated_count=repeated_count,
+                               gives_up_after=5.0, faults=random.Random(seed))
+        start = clock.now()
+        op, _link = run_upload(8, vehicle, clock)
+        durations.append(clock.now() - start)
         assert op.finished and vehicle.completed and vehicle.got[-8:] == list(range(8)), seed
+    assert statistics.median(durations) < 5.0
 
 
 def test_download_goes_on_after_a_stray_mission_error(clock: FakeClock) -> None:
@@ -671,7 +872,7 @@ def test_download_goes_on_after_a_stray_mission_error(clock: FakeClock) -> None:
     assert op.finished and len(op.items) == 2 and op.stats.nonfatal_acks == 1
 
 
-def test_download_reports_a_held_mission_error_by_name_if_the_vehicle_then_goes_silent(
+def test_download_reports_a_held_mission_error_by_name_if_the_vehicle_then_stalls(
         clock: FakeClock) -> None:
     def vehicle(msg: Any, link: FakeLink) -> None:
         if msg.get_type() == "MISSION_REQUEST_LIST":

@@ -61,8 +61,8 @@ def test_a_bad_result_file_is_one_line_and_exit_1(tmp_path: Path, capsys: Any) -
 def test_upload_exits_0_after_an_accepted_and_verified_upload(result_file: Any,
                                                               capsys: Any) -> None:
     with MockAutopilot(flavour="ardupilot") as mock:
-        code = main(["upload", "--force", result_file(), "--endpoint", mock.endpoint, "--verify",
-                     "--timeout-s", "1"])
+        code = main(["upload", "--force", result_file(), "--endpoint", mock.endpoint,
+                     "--verify"])
     assert code == 0
     assert "MAV_MISSION_ACCEPTED, read-back verified" in capsys.readouterr().out
 
@@ -71,32 +71,46 @@ def test_upload_exits_0_after_an_accepted_and_verified_upload(result_file: Any,
 def test_upload_exits_non_zero_naming_an_injected_nack(result_file: Any, capsys: Any) -> None:
     with MockAutopilot(flavour="ardupilot", faults=Faults(result="DENIED", result_seq=2)) \
             as mock:
-        code = main(["upload", "--force", result_file(), "--endpoint", mock.endpoint,
-                     "--timeout-s", "1"])
+        code = main(["upload", "--force", result_file(), "--endpoint", mock.endpoint])
     assert code == 1
     assert "MAV_MISSION_DENIED" in capsys.readouterr().err
 
 
 @pytest.mark.network
 @pytest.mark.timeout(60)  # liveness only: the wait is measured on a fake clock in tests/mavlink
-def test_upload_to_a_dead_endpoint_fails_after_the_given_wait_with_a_clear_message(
+def test_upload_to_a_dead_endpoint_fails_after_the_stall_timeout_with_a_clear_message(
         result_file: Any, capsys: Any) -> None:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
     code = main(["upload", "--force", result_file(), "--endpoint", f"udpout:127.0.0.1:{port}",
-                 "--timeout-s", "0.2", "--retries", "1"])
+                 "--stall-timeout-s", "0.5"])
     assert code == 1
-    assert f"no autopilot heartbeat on udpout:127.0.0.1:{port} within 0.4 s" in \
+    assert f"no autopilot heartbeat on udpout:127.0.0.1:{port} within 0.5 s" in \
         capsys.readouterr().err
+
+
+@pytest.mark.network
+def test_upload_refuses_a_vehicle_far_from_the_start_unless_forced(result_file: Any,
+                                                                   capsys: Any) -> None:
+    from gcs_planner.geo import GeoPoint
+
+    with MockAutopilot(flavour="ardupilot", home=GeoPoint(-35.363261, 149.16523, 584.0)) as mock:
+        assert main(["upload", "--force", result_file(), "--endpoint", mock.endpoint]) == 1
+        err = capsys.readouterr().err.splitlines()[-1]
+        assert "m from the planned start" in err
+        assert main(["upload", "--force", result_file(), "--endpoint", mock.endpoint,
+                     "--force-home", "--verify"]) == 0
+    assert "(forced)" in capsys.readouterr().out
 
 
 def test_upload_rejects_a_bad_endpoint_and_bad_numbers(result_file: Any, capsys: Any) -> None:
     assert main(["upload", "--force", result_file(), "--endpoint", "nonsense"]) == 1
-    assert "SCHEME:HOST:PORT" in capsys.readouterr().err
-    assert main(["upload", "--force", result_file(), "--endpoint", "udpout:127.0.0.1:9",
-                 "--timeout-s", "-1"]) == 1
-    assert "--timeout-s" in capsys.readouterr().err
+    assert "udpout:HOST:PORT" in capsys.readouterr().err
+    for flag in ("--timeout-s", "--stall-timeout-s", "--deadline-s", "--max-home-distance-m"):
+        assert main(["upload", "--force", result_file(), "--endpoint", "udpout:127.0.0.1:9",
+                     flag, "-1"]) == 1
+        assert flag in capsys.readouterr().err
 
 
 @pytest.mark.network
@@ -112,7 +126,7 @@ def test_mock_autopilot_command_serves_an_upload(result_file: Any, capsys: Any) 
     try:
         time.sleep(0.2)
         assert main(["upload", "--force", result_file(autopilot="px4"), "--endpoint",
-                     f"udpout:127.0.0.1:{port}", "--verify", "--timeout-s", "0.5"]) == 0
+                     f"udpout:127.0.0.1:{port}", "--verify"]) == 0
     finally:
         thread.join(timeout=5)
     assert codes == [0]
