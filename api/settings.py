@@ -110,7 +110,8 @@ class Settings(BaseSettings):
     # -- upload ---------------------------------------------------------------------------------
     upload_allow: Annotated[list[str], NoDecode] = Field(
         default_factory=lambda: ["127.0.0.0/8", "::1", "localhost"],
-        description="Hosts, host:port pairs or networks (CIDR) that uploads may go to; comma "
+        description="Hosts, host:port pairs or networks (CIDR) that uploads may go to, and "
+        "serial devices by their exact path (/dev/ttyUSB0: a telemetry radio); comma "
         "separated in the environment.",
     )
     upload_timeout_s: float = Field(1.5, gt=0, description="MAVLink per-message timeout of "

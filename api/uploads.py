@@ -23,12 +23,15 @@ log = logging.getLogger("gcs_planner.service")
 
 def endpoint_allowed(endpoint: str, allow: list[str]) -> bool:
     """True when the endpoint's host (or host:port) matches an allow-list entry: a host name
-    (exact, case-insensitive, never resolved), an address, ``host:port``, or a CIDR network."""
+    (exact, case-insensitive, never resolved), an address, ``host:port``, or a CIDR network.
+    A serial device (a telemetry radio) only when the list names that device exactly."""
     try:
-        _, host, port = parse_endpoint(endpoint)
+        parsed = parse_endpoint(endpoint)
     except LinkError:
         return False
-    host = host.strip("[]").lower()
+    if parsed.is_serial:
+        return any(entry.strip() == parsed.device for entry in allow)
+    host, port = parsed.host.lower(), parsed.port
     try:
         address: ipaddress.IPv4Address | ipaddress.IPv6Address | None = ipaddress.ip_address(host)
     except ValueError:
@@ -93,7 +96,7 @@ class Uploader:
         # SPEC §6: refused (NotFlyable, 409) unless forced; nothing is sent or recorded then
         forced = await asyncio.to_thread(check_upload, result, force=request.force)
         mission = await asyncio.to_thread(build_mission, result)
-        key = request.endpoint.split(":", 1)[1]  # one transfer at a time per host:port
+        key = parse_endpoint(request.endpoint).key  # one transfer at a time per peer
         lock = self._locks.setdefault(key, asyncio.Lock())
         started = time.monotonic()
         async with self._slots, lock:

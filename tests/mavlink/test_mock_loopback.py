@@ -159,7 +159,7 @@ def test_a_refusal_of_the_count_leaves_the_previous_mission_untouched() -> None:
 # test_transfer_state_machine.py; here the error names it
 @pytest.mark.timeout(60)
 def test_a_dead_endpoint_fails_after_the_stall_timeout_with_a_clear_message() -> None:
-    with pytest.raises(TransferTimeout, match="no autopilot heartbeat on udpout:.* within 0.5 s"):
+    with pytest.raises(TransferTimeout, match=r"no autopilot heartbeat on udpout:.* within 0\.5 s"):
         upload_mission(f"udpout:127.0.0.1:{free_udp_port()}", build_mission(make_result()),
                        stall_timeout_s=0.5)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
 import statistics
@@ -432,7 +433,7 @@ def test_upload_starts_over_when_the_vehicle_cancels_the_transfer(clock: FakeClo
 def test_upload_gives_up_on_a_silent_vehicle_after_the_stall_timeout(clock: FakeClock) -> None:
     start = clock.now()
     with pytest.raises(TransferTimeout, match=r"did not answer MISSION_COUNT \(10 s\)") as info:
-        _op, link = run_upload(2, lambda msg, link: None, clock)
+        _op, _link = run_upload(2, lambda msg, link: None, clock)
     assert clock.now() - start == pytest.approx(10.0, abs=0.01)
     assert not info.value.partial
 
@@ -445,7 +446,7 @@ def test_upload_resends_to_a_silent_vehicle_until_the_stall_timeout(
                          clock, Target(1, 1), settings=SETTINGS)
     with pytest.raises(TransferTimeout):
         Driver(link, clock).run(op)
-    gaps = [b - a for a, b in zip(counts, counts[1:], strict=False)]
+    gaps = [b - a for a, b in itertools.pairwise(counts)]
     assert gaps == pytest.approx([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])   # then the stall timeout
 
 
@@ -810,7 +811,7 @@ def test_upload_starts_over_with_the_count_when_the_vehicle_silently_drops_the_t
     vehicle = ModelVehicle(5, gives_up_after=1.0, repeated_count="busy", idle_items=idle_items)
     start = clock.now()
     vehicle.outage = (start + 0.0025, start + 1.2)  # from the request for 2 on
-    op, link = run_upload(5, vehicle, clock)
+    op, _link = run_upload(5, vehicle, clock)
     assert op.finished and op.result == "MAV_MISSION_ACCEPTED"
     assert vehicle.gave_up == 1 and vehicle.counts_taken == 2
     assert vehicle.got == [0, 1, 0, 1, 2, 3, 4]
@@ -828,7 +829,7 @@ def test_upload_reports_a_mission_error_by_name_when_the_vehicle_fails_at_the_sa
         elif msg.get_type() == "MISSION_ITEM_INT":
             link.reply(ack(MAV_MISSION_ERROR), after=0.001)
     with pytest.raises(TransferRejected) as info:
-        op, _ = run_upload(3, vehicle, clock)
+        _op, _ = run_upload(3, vehicle, clock)
     assert info.value.result == "MAV_MISSION_ERROR" and info.value.partial
     assert "MAV_MISSION_ERROR at item 1" in str(info.value)
 
@@ -838,7 +839,7 @@ def test_a_mission_error_on_every_count_is_reported_by_name(clock: FakeClock) ->
         if msg.get_type() == "MISSION_COUNT":
             link.reply(ack(MAV_MISSION_ERROR), after=0.001)
     with pytest.raises(TransferRejected, match="MAV_MISSION_ERROR") as info:
-        _op, link = run_upload(3, vehicle, clock)
+        _op, _link = run_upload(3, vehicle, clock)
     assert not info.value.partial
 
 
