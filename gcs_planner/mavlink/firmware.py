@@ -16,7 +16,8 @@ the mock's read-back with the firmware's, item by item. What ArduPilot does:
   RELATIVE_ALT_INT 6 -> 3, TERRAIN_ALT_INT 11 -> 10; MISSION 2 -> GLOBAL 0).
 * Commands without a location (DO_*, CONDITION_*, NAV_DELAY, and NAV_RETURN_TO_LAUNCH) read back
   in frame GLOBAL (0) with x, y, z = 0.
-* ``autocontinue`` is not kept (reads back 1); ``current`` is vehicle state.
+* ``autocontinue`` is not kept (reads back 1), nor ``current`` (0 on a vehicle not flying the
+  mission).
 * Seq 0 is the vehicle's home, not what was uploaded there: 0, 0, 0 until the GPS has a fix,
   then the home position (latitude/longitude rounded by its own arithmetic, e.g. 149.1652300 ->
   149.1652299, and the altitude its EKF found). It is compared by position, not by this model.
@@ -193,8 +194,8 @@ class ArduPilotStorage:
             z = ardupilot_altitude(item.z)
         else:
             frame, x, y, z = MAV_FRAME_GLOBAL, 0, 0, 0.0
-        return replace(item, frame=frame, autocontinue=1, param1=params[0], param2=params[1],
-                       param3=params[2], param4=params[3], x=x, y=y, z=z)
+        return replace(item, frame=frame, current=0, autocontinue=1, param1=params[0],
+                       param2=params[1], param3=params[2], param4=params[3], x=x, y=y, z=z)
 
     def refusal(self, item: MissionItem) -> int | None:
         for n, value in enumerate((item.param1, item.param2, item.param3), start=1):

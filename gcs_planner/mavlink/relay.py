@@ -51,6 +51,7 @@ class LossyRelay:
         self._gcs_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._gcs_sock.bind(("127.0.0.1", gcs_port))
         self._vehicle_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._vehicle_sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self._vehicle_sock.bind(("127.0.0.1", vehicle_port))
         self._vehicle_addr = vehicle
         self._gcs_addr: tuple[str, int] | None = None

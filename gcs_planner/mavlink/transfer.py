@@ -470,7 +470,8 @@ class UploadOperation(Operation):
         if seq >= self.count or seq > max(self.highest, self.sent_highest) + 1:
             self.stats.ignored += 1
             return
-        if seq == self.requested:
+        repeated = seq == self.requested
+        if repeated:
             self.stats.duplicate_requests += 1
         elif seq == 0 and self.requested > 0:
             self.vehicle_restarts += 1     # the vehicle started over (or a stale first request)
@@ -495,11 +496,11 @@ class UploadOperation(Operation):
         self.held_error = None             # the vehicle carries on
         self.count_errors = 0
         self.step = UploadStep.SEND_ITEMS if seq < self.count - 1 else UploadStep.AWAIT_ACK
-        # the item asked for goes out, unless it was sent ahead less than a round trip ago
-        # and is on its way; the window ahead of it goes out once
+        # the item asked for goes out; one sent ahead is on its way, and goes again only when
+        # the vehicle asks for it a second time, a round trip after it went
         sent = self._item_sent.get(seq)
-        if (sent is None or self.window == 1 or self.rtt.srtt is None
-                or self.clock.now() - sent.last_at >= self.rtt.srtt):
+        if (sent is None or self.window == 1 or (
+                repeated and self.clock.now() - sent.last_at >= (self.rtt.srtt or 0.0))):
             self.send_items([seq])
         ahead = range(seq + 1, min(seq + self.window, self.count))
         self.send_items([s for s in ahead if s not in self._item_sent])
@@ -677,7 +678,8 @@ class DownloadOperation(Operation):
     and goes on) and reported by name only if the vehicle then stalls."""
 
     name = "download"
-    #: MAV_MISSION_ERRORs in a row, with no item between them, before the error is final.
+    #: Timeouts in a row, each after a MAV_MISSION_ERROR and no item, before the error is final
+    #: (a stray item of an upload just finished draws one from ArduPilot; PX4 is "busy").
     REPEATED_ERRORS = 3
 
     def __init__(self, send: Callable[[Message], None], clock: Clock, target: Target,
@@ -774,9 +776,6 @@ class DownloadOperation(Operation):
             self.stats.nonfatal_acks += 1
             if code == MAV_MISSION_ERROR:
                 self.held_error = name
-                self.errors_in_row += 1
-                if self.errors_in_row >= self.REPEATED_ERRORS:
-                    self.reject(name)
             return
         self.reject(name)
 
@@ -786,6 +785,11 @@ class DownloadOperation(Operation):
 
     def on_timeout(self) -> None:
         self.expire()
+        if self.held_error is not None:
+            self.errors_in_row += 1
+            if self.errors_in_row >= self.REPEATED_ERRORS:
+                self.reject(self.held_error)
+                return
         if self.step is DownloadStep.REQUEST_LIST:
             self.send_request_list()
             return

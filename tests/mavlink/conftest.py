@@ -3,20 +3,19 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Iterator
-from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
 sys.path.insert(0, os.path.dirname(__file__))  # for mavlink_helpers, sitl_helpers
 
 import pytest
 from mavlink_helpers import FakeClock
+from repo_paths import REPO_ROOT
 
 from gcs_planner.geo import GeoPoint
 from gcs_planner.mavlink import MissionClient, PymavlinkLink
 from gcs_planner.mavlink.sitl import BINARY_ENV, Sitl, find_binary
 from gcs_planner.scenario import Geo
 
-REPOSITORY = Path(__file__).resolve().parents[2]
 SITL_MISSING = (f"ArduCopter SITL not found: ../shared/sitl/arducopter beside the repository "
                 f"(or ${BINARY_ENV})")
 
@@ -38,7 +37,7 @@ def sitl(sitl_home: GeoPoint, tmp_path_factory: pytest.TempPathFactory) -> Itera
     """One ArduCopter SITL for the session: its own working directory and UDP port, ``-w``,
     speedup 10, standing at the scenarios' origin; ready (mission storage up, GPS fix, home
     set) before the first test; stopped by its PID at the end."""
-    binary = find_binary(REPOSITORY)
+    binary = find_binary(REPO_ROOT)
     if binary is None:
         pytest.skip(SITL_MISSING)
     vehicle = Sitl(binary, home=sitl_home, speedup=10,

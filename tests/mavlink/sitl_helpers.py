@@ -35,14 +35,29 @@ def command(client: MissionClient, cmd: int, *params: float, timeout_s: float = 
     raise AssertionError(f"no COMMAND_ACK for command {cmd} within {timeout_s} s")
 
 
-def set_home(client: MissionClient, point: GeoPoint | None) -> None:
-    """MAV_CMD_DO_SET_HOME at ``point``, or where the vehicle is (None)."""
+def set_home(client: MissionClient, point: GeoPoint | None, timeout_s: float = 10.0) -> None:
+    """MAV_CMD_DO_SET_HOME at ``point`` (as COMMAND_INT: COMMAND_LONG's float32 parameters
+    would move it by up to a metre), or where the vehicle is (None)."""
     if point is None:
         result = command(client, int(mavlink.MAV_CMD_DO_SET_HOME), 1.0)
-    else:
-        result = command(client, int(mavlink.MAV_CMD_DO_SET_HOME), 0.0, 0.0, 0.0, 0.0,
-                         point.lat, point.lon, point.alt_amsl_m)
-    assert result == int(mavlink.MAV_RESULT_ACCEPTED), result
+        assert result == int(mavlink.MAV_RESULT_ACCEPTED), result
+        return
+    assert client.target is not None
+    deadline = time.monotonic() + timeout_s
+    next_send = 0.0
+    while time.monotonic() < deadline:
+        if time.monotonic() >= next_send:
+            client.link.send(mavlink.MAVLink_command_int_message(
+                client.target.system, client.target.component, int(mavlink.MAV_FRAME_GLOBAL),
+                int(mavlink.MAV_CMD_DO_SET_HOME), 0, 0, 0.0, 0.0, 0.0, 0.0, to_e7(point.lat),
+                to_e7(point.lon), point.alt_amsl_m))
+            next_send = time.monotonic() + 1.0
+        msg = client.link.recv(0.1)
+        if (msg is not None and msg.get_type() == "COMMAND_ACK"
+                and int(msg.command) == int(mavlink.MAV_CMD_DO_SET_HOME)):
+            assert int(msg.result) == int(mavlink.MAV_RESULT_ACCEPTED), int(msg.result)
+            return
+    raise AssertionError(f"no COMMAND_ACK for DO_SET_HOME within {timeout_s} s")
 
 
 def set_mode(client: MissionClient, mode: int) -> None:
