@@ -375,8 +375,12 @@ class MissionClient:
         tolerance = None if force_home else max_home_distance_m
         try:
             op = self.upload(items, mission_type=mission_type, progress=progress)
-            verified = False
-            if verify:
+        except TransferError as error:
+            self._recover(error, previous, mission_type, on_failure, flavour or planned_for)
+            raise
+        verified = False
+        if verify:
+            try:
                 got = self.download(mission_type=mission_type, progress=progress, name="verify")
                 differences = compare_items(items, got, flavour=flavour or planned_for,
                                             home_tolerance_m=tolerance)
@@ -384,10 +388,13 @@ class MissionClient:
                     raise VerifyMismatch(
                         f"read-back differs from the upload: {_summary(differences)}",
                         result="MAV_MISSION_ACCEPTED", partial=True)
-                verified = True
-        except TransferError as error:
-            self._recover(error, previous, mission_type, on_failure, flavour or planned_for)
-            raise
+            except TransferError as error:
+                if not isinstance(error, VerifyMismatch):
+                    error.args = (f"the upload was accepted but its read-back failed: {error}",)
+                    error.partial = True
+                self._recover(error, previous, mission_type, on_failure, flavour or planned_for)
+                raise
+            verified = True
         return UploadOutcome(
             result=op.result or "MAV_MISSION_ACCEPTED", verified=verified,
             item_count=len(items), target_system=self._target().system,
@@ -437,10 +444,19 @@ HOME_ROUNDS = 3
 WINDOWS: dict[str, tuple[int, int]] = {"ardupilot": (6, 8), "px4": (6, 1)}
 
 
+#: What an operation says of a vehicle it left mid-transfer, before anyone looked.
+_MAYBE_PARTIAL = "; the vehicle may now hold a partial mission"
+
+
 def _amend(error: TransferError, holds: str, note: str) -> None:
+    """Say what the vehicle holds now, instead of what it may hold."""
     error.vehicle_holds = holds
     error.partial = holds == "partial"
-    error.args = (f"{error.args[0]}; {note}",) if error.args else (note,)
+    text = str(error.args[0]) if error.args else ""
+    text = text.replace(_MAYBE_PARTIAL, "").replace(
+        "; it may now hold a partial mission", "").replace(
+        ": the vehicle may hold the whole mission or part of it", "")
+    error.args = (f"{text}; {note}" if text else note,)
 
 
 def _settings(timeout_s: float | None, deadline_s: float | None,

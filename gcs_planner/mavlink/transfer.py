@@ -102,6 +102,7 @@ class RoundTripTimer:
     #: vehicle is given up on by time, not by count, so resends keep coming.
     BACKOFF_AFTER = 3
     MAX_BACKOFF = 1
+    SHORT_LINK_S = 0.03
 
     def __init__(self, settings: TransferSettings) -> None:
         self.settings = settings
@@ -123,8 +124,12 @@ class RoundTripTimer:
         self.samples += 1
 
     def pacing_s(self) -> float:
-        """The gap between items sent back to back: twice the round trip's variation (so that
-        the jitter of a link seldom reorders them; none on a steady loopback), at most 0.1 s."""
+        """The gap between items sent back to back, so that the jitter of a long link (a radio,
+        a relay) seldom reorders them: twice the round trip's variation, at most 0.1 s. None on
+        a short link (a round trip under :attr:`SHORT_LINK_S`: loopback, a cable), whose
+        variation is the vehicle's loop, not the link's."""
+        if self.srtt is None or self.srtt < self.SHORT_LINK_S:
+            return 0.0
         return min(0.1, 2 * self.rttvar)
 
     def base_timeout(self) -> float:
@@ -179,6 +184,11 @@ class Operation:
     the overall deadline."""
 
     name = "operation"
+    #: A MAV_MISSION_ERROR becomes final only when the vehicle answers with nothing but errors
+    #: for this many timeouts and this long (ArduPilot acks every stray item of an upload that
+    #: has just ended with one, and a link may deliver them late; PX4 is "busy" for a while).
+    ERROR_TIMEOUTS = 3
+    ERROR_PATIENCE_S = 1.0
 
     def __init__(self, send: Callable[[Message], None], clock: Clock, target: Target, *,
                  mission_type: int = 0, settings: TransferSettings | None = None,
@@ -202,6 +212,8 @@ class Operation:
         self.error: TransferError | None = None
         self.finished = False
         self.handlers: dict[str, Callable[[Message], None]] = {}
+        self._error_timeouts = 0
+        self._errors_since: float | None = None
 
     # --- to be provided by each operation ---
     def initial_step(self) -> enum.Enum:
@@ -260,6 +272,18 @@ class Operation:
 
     def progress_made(self) -> None:
         self.rtt.answered()
+        self._error_timeouts = 0
+        self._errors_since = None
+
+    def error_persists(self) -> bool:
+        """Count a timeout that found nothing but a held MAV_MISSION_ERROR; True once that has
+        gone on for :attr:`ERROR_TIMEOUTS` timeouts and :attr:`ERROR_PATIENCE_S`."""
+        now = self.clock.now()
+        if self._errors_since is None:
+            self._errors_since = now
+        self._error_timeouts += 1
+        return (self._error_timeouts >= self.ERROR_TIMEOUTS
+                and now - self._errors_since >= self.ERROR_PATIENCE_S)
 
     def expire(self) -> None:
         """One resend timeout passed without the answer."""
@@ -365,7 +389,7 @@ class UploadOperation(Operation):
     """
 
     name = "upload"
-    #: MAV_MISSION_ERRORs at the same place (the COUNT, or one item) before the error is final.
+    #: Passes that end in MAV_MISSION_ERROR at the same item before the error is final.
     REPEATED_ERRORS = 3
 
     def __init__(self, items: list[MissionItem], send: Callable[[Message], None], clock: Clock,
@@ -384,7 +408,6 @@ class UploadOperation(Operation):
         self.vehicle_restarts = 0     # requests for seq 0 after later ones
         self.cancelled = 0            # MAV_MISSION_OPERATION_CANCELLED acks taken
         self.held_error: str | None = None
-        self.count_errors = 0
         self.resume_at = -1           # where the pass before stopped (see resume)
         self.error_passes: dict[int, int] = {}   # seq -> passes that ended in a held error
         self.result: str | None = None
@@ -494,7 +517,6 @@ class UploadOperation(Operation):
         self.requested = seq
         self.highest = max(self.highest, seq)
         self.held_error = None             # the vehicle carries on
-        self.count_errors = 0
         self.step = UploadStep.SEND_ITEMS if seq < self.count - 1 else UploadStep.AWAIT_ACK
         # the item asked for goes out; one sent ahead is on its way, and goes again only when
         # the vehicle asks for it a second time, a round trip after it went
@@ -535,10 +557,9 @@ class UploadOperation(Operation):
                 self.ask_last_item(name)   # done receiving: its ACK may have been lost
             elif self.step is UploadStep.SEND_COUNT and self.resume_at >= 0:
                 self.resume()              # PX4, still receiving: "busy"
-            elif self.step is UploadStep.SEND_COUNT:
-                self.count_errors += 1
-                if self.count_errors >= self.REPEATED_ERRORS:
-                    self.reject(name)
+            elif self.step is UploadStep.SEND_COUNT:   # or a stray item's, from before
+                self.held_error = name
+                self.timer = min(self.timer, self.clock.now() + self.rtt.base_timeout())
             else:       # not receiving (or PX4 busy): look again after one round trip
                 self.held_error = name
                 self.timer = min(self.timer, self.clock.now() + self.rtt.base_timeout())
@@ -615,6 +636,11 @@ class UploadOperation(Operation):
         silent = self.clock.now() - max(self.heard_at, self.pass_started_at) >= \
             self.restart_silence_s
         if self.step is UploadStep.SEND_COUNT:
+            if self.held_error is not None:   # the COUNT drew MAV_MISSION_ERROR, not a request
+                if self.error_persists():
+                    self.reject(self.held_error)
+                    return
+                self.held_error = None
             self.send_count()
         elif self.held_error is not None and self.asked_last:
             self.start_over()
@@ -678,14 +704,10 @@ class DownloadOperation(Operation):
     and goes on) and reported by name only if the vehicle then stalls."""
 
     name = "download"
-    #: Timeouts in a row, each after a MAV_MISSION_ERROR and no item, before the error is final
-    #: (a stray item of an upload just finished draws one from ArduPilot; PX4 is "busy").
-    REPEATED_ERRORS = 3
 
     def __init__(self, send: Callable[[Message], None], clock: Clock, target: Target,
                  **kwargs: Any) -> None:
         super().__init__(send, clock, target, **kwargs)
-        self.errors_in_row = 0
         self.count = -1
         self.received: dict[int, MissionItem] = {}
         self.outstanding: dict[int, tuple[float, int]] = {}   # seq -> (first asked at, times)
@@ -741,7 +763,6 @@ class DownloadOperation(Operation):
         self.give_up_at = self.started_at + self.settings.deadline_for(self.count)
         self.progress_made()
         self.held_error = None
-        self.errors_in_row = 0
         if self.count == 0:
             self.finish()
             return
@@ -762,7 +783,6 @@ class DownloadOperation(Operation):
             self.rtt.sample(self.clock.now() - asked[0])
         self.progress_made()
         self.held_error = None
-        self.errors_in_row = 0
         if len(self.received) == self.count:
             self.finish()
             return
@@ -785,11 +805,9 @@ class DownloadOperation(Operation):
 
     def on_timeout(self) -> None:
         self.expire()
-        if self.held_error is not None:
-            self.errors_in_row += 1
-            if self.errors_in_row >= self.REPEATED_ERRORS:
-                self.reject(self.held_error)
-                return
+        if self.held_error is not None and self.error_persists():
+            self.reject(self.held_error)
+            return
         if self.step is DownloadStep.REQUEST_LIST:
             self.send_request_list()
             return
@@ -826,7 +844,8 @@ class ClearStep(enum.Enum):
 
 
 class ClearOperation(Operation):
-    """MISSION_CLEAR_ALL -> MISSION_ACK."""
+    """MISSION_CLEAR_ALL -> MISSION_ACK. MAV_MISSION_ERROR is held back as elsewhere (see
+    :meth:`Operation.error_persists`)."""
 
     name = "clear"
 
@@ -834,6 +853,7 @@ class ClearOperation(Operation):
                  **kwargs: Any) -> None:
         super().__init__(send, clock, target, **kwargs)
         self._sent: tuple[float, int] = (0.0, 0)
+        self.held_error: str | None = None
         self.handlers = {"MISSION_ACK": self.on_ack}
 
     def initial_step(self) -> enum.Enum:
@@ -866,12 +886,25 @@ class ClearOperation(Operation):
                 self.rtt.sample(self.clock.now() - self._sent[0])
             self.progress_made()
             self.succeed(ClearStep.DONE)
+        elif code in (MAV_MISSION_ERROR, MAV_MISSION_INVALID_SEQUENCE):
+            # ArduPilot's answer to a stray item of an upload that just ended, or a refusal
+            # that comes again: final only once it is the answer to CLEAR_ALL after CLEAR_ALL
+            self.held_error = name
+            self.timer = min(self.timer, self.clock.now() + self.rtt.base_timeout())
         else:
-            self.fail(TransferRejected(f"the vehicle refused to clear: {name}", result=name),
-                      ClearStep.FAILED)
+            self.reject(name)
+
+    def reject(self, name: str) -> None:
+        self.fail(TransferRejected(f"the vehicle refused to clear: {name}", result=name),
+                  ClearStep.FAILED)
 
     def on_timeout(self) -> None:
         self.expire()
+        if self.held_error is not None:
+            if self.error_persists():
+                self.reject(self.held_error)
+                return
+            self.held_error = None
         self.send_clear()
 
     def stalled(self) -> TransferError:
