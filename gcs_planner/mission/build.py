@@ -84,7 +84,13 @@ def build_mission_from_path(scenario: Scenario, path: Sequence[Sequence[float]])
         def altitude(x: float, y: float, z: float) -> float:
             return (z - ground(x, y)) * vu
 
-    points = [scenario_to_geodetic(float(p[0]), float(p[1]), float(p[2]), geo) for p in path]
+    path = [[float(v) for v in p] for p in path]
+    if settings.end != "land":
+        # the goal lies on the ground: a mission that returns (or ends hovering) from there
+        # reaches it at final_alt_m above the terrain at least, not skimming it
+        gx, gy, gz = path[-1]
+        path[-1] = [gx, gy, max(gz, ground(gx, gy) + settings.final_alt_m / vu)]
+    points = [scenario_to_geodetic(p[0], p[1], p[2], geo) for p in path]
     home = points[0]
     items: list[MissionItem] = []
 
@@ -105,7 +111,7 @@ def build_mission_from_path(scenario: Scenario, path: Sequence[Sequence[float]])
     for p, point in zip(path[1:], points[1:], strict=True):
         add(frame, MAV_CMD_NAV_WAYPOINT,
             params=(0.0, float(settings.acceptance_radius_m), 0.0, math.nan),
-            point=point, z=altitude(float(p[0]), float(p[1]), float(p[2])))
+            point=point, z=altitude(p[0], p[1], p[2]))
     if settings.end == "rtl":
         add(MAV_FRAME_MISSION, MAV_CMD_NAV_RETURN_TO_LAUNCH)
     elif settings.end == "land":

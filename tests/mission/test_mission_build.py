@@ -60,10 +60,10 @@ def test_waypoints_carry_the_acceptance_radius_and_a_nan_yaw(result_factory: Any
         assert math.isnan(item.param4)
 
 
-@pytest.mark.parametrize(("frame_name", "frame", "altitudes"), [
-    ("relative", 3, [30.0, 40.0, 0.0]),
-    ("amsl", 0, [624.0, 634.0, 594.0]),
-    ("terrain", 10, [30.0, 40.0, 0.0]),
+@pytest.mark.parametrize(("frame_name", "frame", "altitudes"), [   # the goal lifted to 20 m
+    ("relative", 3, [30.0, 40.0, 20.0]),
+    ("amsl", 0, [624.0, 634.0, 614.0]),
+    ("terrain", 10, [30.0, 40.0, 20.0]),
 ])
 def test_altitude_frames(result_factory: Any, frame_name: str, frame: int,
                          altitudes: list[float]) -> None:
@@ -73,6 +73,28 @@ def test_altitude_frames(result_factory: Any, frame_name: str, frame: int,
     assert [item.z for item in waypoints] == pytest.approx(altitudes)
     takeoff = mission.items[1]
     assert takeoff.z == pytest.approx(594.0 + 20.0 if frame_name == "amsl" else 20.0)
+
+
+@pytest.mark.parametrize("end", ["rtl", "none"])
+def test_a_ground_level_goal_is_lifted_to_final_alt_m_when_the_mission_does_not_land_there(
+        result_factory: Any, end: str) -> None:
+    """The planned goal lies on the ground (8 cm above it in paper-30's plan); flying there
+    before RTL would skim the terrain, so the last waypoint is at final_alt_m above it."""
+    mission = build_mission(result_factory(end=end, final_alt_m=35.0))
+    last = [it for it in mission.items if it.command == WAYPOINT][-1]
+    assert last.z == pytest.approx(35.0)           # relative to the start, both on the ground
+    assert mission.path[-1].alt_amsl_m == pytest.approx(594.0 + 35.0)
+
+
+def test_a_goal_already_above_final_alt_m_keeps_its_altitude(result_factory: Any) -> None:
+    mission = build_mission(result_factory([[0.5, 0.5, 0.1], [5.0, 5.0, 0.6], [9.5, 9.5, 0.5]],
+                                           final_alt_m=15.0))
+    assert mission.items[-2].z == pytest.approx(40.0)
+
+
+def test_a_mission_that_lands_at_the_goal_descends_to_it_as_planned(result_factory: Any) -> None:
+    mission = build_mission(result_factory(end="land"))
+    assert [mission.items[-2].z, mission.items[-1].z] == pytest.approx([0.0, 0.0])
 
 
 def test_terrain_frame_is_height_above_the_scenario_terrain(result_factory: Any) -> None:
