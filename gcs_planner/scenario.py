@@ -244,9 +244,10 @@ class MissionSettings(_Strict):
     acceptance_radius_m: Annotated[float, Field(ge=0)] = 5.0
     speed_m_s: Annotated[float, Field(gt=0)] | None = None
     end: Literal["rtl", "land", "none"] = "rtl"
-    #: Least height above the terrain of the last waypoint when the mission does not land
-    #: there (end rtl or none): the planned goal lies on the ground.
-    final_alt_m: Annotated[float, Field(gt=0)] = 20.0
+    final_alt_m: Annotated[float, Field(
+        gt=0, description="Least height above the terrain of the last waypoint, metres, when "
+        "the mission does not land there (end rtl or none): the planned goal lies on the "
+        "ground (default 20).")] = 20.0
 
 
 class Scenario(_Strict):
