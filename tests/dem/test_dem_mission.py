@@ -39,6 +39,7 @@ def _raster() -> tuple[np.ndarray, object, str]:
 def _in_frame(scenario: Scenario, frame: str) -> Scenario:
     doc = scenario.model_dump(mode="json")
     doc["mission"]["altitude_frame"] = frame
+    doc["mission"]["end"] = "land"   # lands at the goal: keeps its planned, ground-level altitude
     return Scenario.from_dict(doc)
 
 
