@@ -85,12 +85,14 @@ def build_mission_from_path(scenario: Scenario, path: Sequence[Sequence[float]])
             return (z - ground(x, y)) * vu
 
     path = [[float(v) for v in p] for p in path]
+    points = [scenario_to_geodetic(p[0], p[1], p[2], geo) for p in path]
+    flown = [list(p) for p in path]
     if settings.end != "land":
         # the goal lies on the ground: a mission that returns (or ends hovering) from there
-        # reaches it at final_alt_m above the terrain at least, not skimming it
-        gx, gy, gz = path[-1]
-        path[-1] = [gx, gy, max(gz, ground(gx, gy) + settings.final_alt_m / vu)]
-    points = [scenario_to_geodetic(p[0], p[1], p[2], geo) for p in path]
+        # reaches it at final_alt_m above the terrain at least, not skimming it (the path the
+        # exports draw stays the planned one)
+        gx, gy, gz = flown[-1]
+        flown[-1] = [gx, gy, max(gz, ground(gx, gy) + settings.final_alt_m / vu)]
     home = points[0]
     items: list[MissionItem] = []
 
@@ -108,7 +110,7 @@ def build_mission_from_path(scenario: Scenario, path: Sequence[Sequence[float]])
     if settings.speed_m_s is not None:
         add(MAV_FRAME_MISSION, MAV_CMD_DO_CHANGE_SPEED,
             params=(SPEED_TYPE_GROUND, float(settings.speed_m_s), -1.0, 0.0))
-    for p, point in zip(path[1:], points[1:], strict=True):
+    for p, point in zip(flown[1:], points[1:], strict=True):
         add(frame, MAV_CMD_NAV_WAYPOINT,
             params=(0.0, float(settings.acceptance_radius_m), 0.0, math.nan),
             point=point, z=altitude(p[0], p[1], p[2]))

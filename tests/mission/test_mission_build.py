@@ -83,7 +83,7 @@ def test_a_ground_level_goal_is_lifted_to_final_alt_m_when_the_mission_does_not_
     mission = build_mission(result_factory(end=end, final_alt_m=35.0))
     last = [it for it in mission.items if it.command == WAYPOINT][-1]
     assert last.z == pytest.approx(35.0)           # relative to the start, both on the ground
-    assert mission.path[-1].alt_amsl_m == pytest.approx(594.0 + 35.0)
+    assert mission.path[-1].alt_amsl_m == pytest.approx(594.0)   # the path drawn: as planned
 
 
 def test_a_goal_already_above_final_alt_m_keeps_its_altitude(result_factory: Any) -> None:
