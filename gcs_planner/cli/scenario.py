@@ -91,13 +91,9 @@ def _load_geojson(source: Path, terrain: dict[str, Any] | None, unit_m: float | 
         return load(source)
     from gcs_planner import dem
     from gcs_planner.imports import import_geojson
+    from gcs_planner.imports.geodetic import read_json_file
 
-    try:
-        doc = json.loads(source.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ScenarioError("", f"cannot read {source}: {exc.strerror}") from None
-    except json.JSONDecodeError as exc:
-        raise ScenarioError("", f"{source} is not valid JSON: {exc}") from None
+    doc = read_json_file(source)
     if not isinstance(doc, dict):
         raise ScenarioError("type", "a geodetic scenario is a GeoJSON FeatureCollection")
     props = dict(doc.get("properties") or {})

@@ -14,9 +14,11 @@ conversion would put a point at the terrain's height (SPEC §4: up = z * ``verti
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -57,6 +59,18 @@ class ImportResult:
 
     scenario: Scenario
     notes: list[str] = field(default_factory=list)
+
+
+def read_json_file(path: str | Path) -> Any:
+    """A JSON file's document; a missing file or bad JSON is one ScenarioError line."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError("", f"cannot read {path}: {exc.strerror}") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ScenarioError("", f"{path} is not valid JSON: {exc}") from None
 
 
 def nice_unit_m(span_m: float) -> float:

@@ -19,7 +19,6 @@ and last points are the start and goal, its circles the zones.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +31,7 @@ from gcs_planner.imports.geodetic import (
     build_scenario,
     check_lat_lon,
     number,
+    read_json_file,
 )
 from gcs_planner.scenario import Scenario
 
@@ -52,15 +52,8 @@ def scenario_from_geojson(doc: Any, *, terrain_files: dem.TerrainFiles | None = 
 def load_geojson(path: str | Path) -> ImportResult:
     """Read a GeoJSON file; a geotiff terrain's path is relative to it."""
     file = Path(path)
-    try:
-        text = file.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError("", f"cannot read {path}: {exc.strerror}") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ScenarioError("", f"{path} is not valid JSON: {exc}") from None
-    return import_geojson(doc, terrain_files=dem.TerrainFiles(file.absolute().parent),
+    return import_geojson(read_json_file(file),
+                          terrain_files=dem.TerrainFiles(file.absolute().parent),
                           default_name=file.stem)
 
 

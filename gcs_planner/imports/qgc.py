@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +29,7 @@ from gcs_planner.imports.geodetic import (
     build_scenario,
     check_lat_lon,
     number,
+    read_json_file,
 )
 from gcs_planner.scenario import Scenario
 
@@ -69,12 +69,7 @@ def scenario_from_qgc_plan(doc: Any, *, vias: bool = False,
 def load_qgc_plan(path: str | Path, *, vias: bool = False, **options: Any) -> ImportResult:
     """Read a .plan file (a geotiff terrain's path is relative to it)."""
     file = Path(path)
-    try:
-        doc = json.loads(file.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ScenarioError("", f"cannot read {path}: {exc.strerror}") from None
-    except json.JSONDecodeError as exc:
-        raise ScenarioError("", f"{path} is not valid JSON: {exc}") from None
+    doc = read_json_file(file)
     options.setdefault("name", file.stem)
     return import_qgc_plan(doc, vias=vias,
                            terrain_files=dem.TerrainFiles(file.absolute().parent), **options)
