@@ -82,6 +82,7 @@ def main() -> int:
         times: dict[str, list[float]] = {"dem": [], "grid": []}
         counts: dict[str, list[int]] = {"dem": [0, 0, 0], "grid": [0, 0, 0]}
         same_paths = 0
+        failing: list[str] = []
         for seed in range(1, args.seeds + 1):
             paths = {}
             for name, document, where in (("dem", doc, files), ("grid", twin, None)):
@@ -92,6 +93,9 @@ def main() -> int:
                     result.success and verified)
                 for k, ok in enumerate((result.success, verified, flyable)):
                     counts[name][k] += int(ok)
+                if name == "dem" and not flyable:
+                    why = (result.unflyable_reasons or ["the planner reports no success"])[0]
+                    failing.append(f"  seed {seed}: {why}")
                 paths[name] = result.path
             same_paths += int(paths["dem"] == paths["grid"])
         m_dem, m_grid = statistics.median(times["dem"]), statistics.median(times["grid"])
@@ -99,6 +103,8 @@ def main() -> int:
               f"{m_dem / m_grid:.3f}; success / collision-free / flyable: DEM "
               f"{'/'.join(map(str, counts['dem']))}, grid {'/'.join(map(str, counts['grid']))}"
               f" of {args.seeds}; identical paths {same_paths}/{args.seeds}", flush=True)
+        if failing:
+            print("\n".join(["  not flyable over the DEM:", *failing]), flush=True)
     return 0
 
 
