@@ -213,19 +213,19 @@ class Problem:
         """Resolve ``scenario``: points on the terrain get their heights, degrees become radians."""
         terrain = terrain_from_spec(scenario.terrain)
         clearance = scenario.limits.clearance
-        centres, radii, weights, numerators, offsets = [], [], [], [], []
+        radii, weights, numerators, offsets = [], [], [], []
         for missile in scenario.missiles:
-            centres.append(resolve_point(missile.at, terrain))
             radii.append(missile.radius)
             weights.append(0.0 if missile.shape == "cylinder" else 1.0)
             numerators.append((missile.radius + clearance.zones)**4)
             offsets.append((missile.radius + clearance.zones)**4)
         for radar in scenario.radars:
-            centres.append(resolve_point(radar.at, terrain))
             radii.append(radar.radius)
             weights.append(0.0 if radar.shape == "cylinder" else 1.0)
             numerators.append(radar.intensity**4)
             offsets.append(0.0)
+        centres = _resolve_points([m.at for m in scenario.missiles]
+                                  + [r.at for r in scenario.radars], terrain)
         b = scenario.bounds
         start = np.array(resolve_point(scenario.start, terrain))
         goal = np.array(resolve_point(scenario.goal, terrain))
@@ -236,7 +236,7 @@ class Problem:
             bounds=np.array([b.x, b.y, b.z], dtype=np.float64),
             terrain=terrain,
             n_missiles=len(scenario.missiles),
-            threat_centre=np.array(centres, dtype=np.float64).reshape(-1, 3),
+            threat_centre=centres,
             threat_radius=np.array(radii, dtype=np.float64),
             threat_vertical_weight=np.array(weights, dtype=np.float64),
             threat_numerator=np.array(numerators, dtype=np.float64),
@@ -336,6 +336,18 @@ class Problem:
         x, y = points[..., 0], points[..., 1]
         out: BoolArray = (x < b[0, 0]) | (x > b[0, 1]) | (y < b[1, 0]) | (y > b[1, 1])
         return out
+
+
+def _resolve_points(points: list[list[float]], terrain: Terrain) -> FloatArray:
+    """resolve_point for many points at once (n, 3): those given as [x, y] lie on the terrain,
+    their heights read in one call."""
+    out = np.zeros((len(points), 3))
+    on_ground = np.array([len(p) == 2 for p in points], dtype=bool)
+    for k, p in enumerate(points):
+        out[k, :len(p)] = p
+    if on_ground.any():
+        out[on_ground, 2] = terrain.height(out[on_ground, 0], out[on_ground, 1])
+    return out
 
 
 def _norm(v: FloatArray) -> FloatArray:
@@ -553,7 +565,19 @@ def select_final(metrics: FloatArray, prefs: Preferences | None = None) -> int:
     come first, the least f1 among them. Otherwise, and without ``prefs`` (the paper's own
     per-generation selection behind G_c, G_s, G_t), §II.C's rule: among feasible paths those
     with f2 = 0 by least f1, else those with f2 / min f2 < V by least f1; with no feasible path,
-    fewest violations, then least f2, then least f1."""
+    fewest violations, then least f2, then least f1. Compiled (kernels.select_index) unless
+    the kernels are off; :func:`select_final_numpy` is the reference."""
+    from gcs_planner import kernels
+
+    if not kernels.ENABLED:
+        return select_final_numpy(metrics, prefs)
+    rows = np.require(metrics, dtype=np.float64, requirements=["C", "W"])
+    limits = _NO_PREFERENCES if prefs is None else prefs.as_array
+    return int(kernels.select_index(rows, limits, prefs is not None, SELECTION_V))
+
+
+def select_final_numpy(metrics: FloatArray, prefs: Preferences | None = None) -> int:
+    """:func:`select_final` in numpy."""
     if prefs is not None:
         _, _, success = meets(metrics, prefs)
         winners = np.flatnonzero(success)
@@ -570,6 +594,9 @@ def select_final(metrics: FloatArray, prefs: Preferences | None = None) -> int:
     return int(order[0])
 
 
+_NO_PREFERENCES = np.zeros(4)
+
+
 @dataclass(frozen=True)
 class Preferences:
     """Table III thresholds (SPEC §2.12)."""
@@ -584,10 +611,21 @@ class Preferences:
         p = scenario.preferences
         return cls(p.path_length_ratio, p.kill, p.radar, p.altitude)
 
+    @cached_property
+    def as_array(self) -> FloatArray:
+        """(PLR, PKill, RRD, FA) thresholds, as the compiled selection reads them."""
+        return np.array([self.path_length_ratio, self.kill, self.radar, self.altitude])
+
 
 def meets(metrics: FloatArray, prefs: Preferences) -> tuple[BoolArray, BoolArray, BoolArray]:
     """(constraints, primary, all) of SPEC §2.12 for metrics (..., 8): constraints all zero;
     also PLR and PKill; also RRD and FA. ``all`` is a successful run."""
+    if metrics.ndim == 1:  # one path: plain floats are faster than array operations
+        f1, f2, f3, f4, *g = metrics.tolist()
+        c = not any(v > 0 for v in g)
+        p = c and f1 < prefs.path_length_ratio and f2 <= prefs.kill
+        a = p and f3 < prefs.radar and f4 < prefs.altitude
+        return np.array(c), np.array(p), np.array(a)
     constraints: BoolArray = ~np.any(metrics[..., G1:] > 0, axis=-1)
     primary: BoolArray = (
         constraints

@@ -649,3 +649,50 @@ def population_metrics(points: FloatArray, fitness: FloatArray,
         metrics[j, 0] = length / math.sqrt(fx * fx + fy * fy + fz * fz)
         metrics[j, 4] = turns
     return paths, metrics
+
+
+# ---------------------------------------------------------------------------------------------
+# the final selection
+
+
+@njit(cache=True, error_model="numpy")
+def select_index(metrics: FloatArray, prefs: FloatArray, use_prefs: bool,
+                 v: float) -> int:  # pragma: no cover - compiled
+    """evaluation.select_final: the row SPEC §2.11 selects among ``metrics`` (n, 8) (the
+    lowest index among equals); ``prefs`` (PLR, PKill, RRD, FA) when ``use_prefs``."""
+    n = metrics.shape[0]
+    if use_prefs:  # successes first, the shortest of them
+        best = -1
+        for i in range(n):
+            m = metrics[i]
+            ok = (not (m[4] > 0 or m[5] > 0 or m[6] > 0 or m[7] > 0) and m[0] < prefs[0]
+                  and m[1] <= prefs[1] and m[2] < prefs[2] and m[3] < prefs[3])
+            if ok and (best < 0 or m[0] < metrics[best, 0]):
+                best = i
+        if best >= 0:
+            return best
+    least_f2 = math.inf
+    feasible = 0
+    for i in range(n):
+        if metrics[i, 4] + metrics[i, 5] + metrics[i, 6] + metrics[i, 7] == 0:
+            feasible += 1
+            least_f2 = min(least_f2, metrics[i, 1])
+    best = -1
+    if feasible:  # no kill risk, else within V of the least; then the shortest
+        for i in range(n):
+            m = metrics[i]
+            if m[4] + m[5] + m[6] + m[7] != 0:
+                continue
+            ok = m[1] == 0 if least_f2 == 0 else m[1] / least_f2 < v
+            if ok and (best < 0 or m[0] < metrics[best, 0]):
+                best = i
+        return best
+    for i in range(n):  # fewest violations, then least f2, then least f1
+        if best < 0:
+            best = i
+            continue
+        a, b = metrics[i], metrics[best]
+        va, vb = a[4] + a[5] + a[6] + a[7], b[4] + b[5] + b[6] + b[7]
+        if va < vb or (va == vb and (a[1] < b[1] or (a[1] == b[1] and a[0] < b[0]))):
+            best = i
+    return best

@@ -20,11 +20,15 @@ from gcs_planner import kernels
 from gcs_planner.encoding import CartesianFrame, RotatedFrame
 from gcs_planner.evaluation import (
     G1,
+    Preferences,
     Problem,
     evaluate_paths,
     evaluate_paths_numpy,
     evaluate_waypoints,
     evaluate_waypoints_numpy,
+    meets,
+    select_final,
+    select_final_numpy,
 )
 from gcs_planner.planners.plus.problems import inflated
 from gcs_planner.planners.separate_jade import SeparateJADE
@@ -279,3 +283,28 @@ def test_the_kernels_can_be_turned_off(monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(ValueError, match="no compiled form"):
         SeparateJADE(problem, jade.encoding, n_waypoints=7, population=10, generations=2,
                      rng=np.random.default_rng(1), engine="numba")
+
+
+def test_the_compiled_final_selection_picks_what_the_numpy_one_picks() -> None:
+    rng = np.random.default_rng(12)
+    prefs = Preferences()
+    for _ in range(400):
+        n = int(rng.integers(1, 14))
+        f = np.column_stack([rng.choice([1.0, 1.2, 1.4, 1.6], n),
+                             rng.choice([0.0, 0.5, 0.52, 2.0], n),
+                             rng.choice([10.0, 29.0, 31.0], n), rng.choice([0.1, 0.4, 0.6], n)])
+        g = rng.integers(0, 2, (n, 4)) * (rng.random((n, 4)) < 0.3)
+        metrics = np.column_stack([f, g.astype(float)])
+        for p in (None, prefs):
+            assert select_final(metrics, p) == select_final_numpy(metrics, p)
+
+
+def test_whether_one_path_meets_the_preferences_is_read_as_for_a_batch() -> None:
+    rng = np.random.default_rng(13)
+    rows = np.column_stack([rng.choice([1.0, 1.5, 1.6], 300), rng.choice([0.0, 0.1], 300),
+                            rng.choice([29.0, 30.0], 300), rng.choice([0.4, 0.5], 300),
+                            rng.integers(0, 2, (300, 4)) * (rng.random((300, 4)) < 0.2)])
+    batch = meets(rows, Preferences())
+    for k, row in enumerate(rows):
+        assert tuple(bool(v) for v in meets(row, Preferences())) == tuple(
+            bool(b[k]) for b in batch)

@@ -84,6 +84,7 @@ def code_version() -> str:
 
 def run(args: argparse.Namespace) -> int:
     from gcs_planner.experiment.design import (
+        SPEC_REVISION,
         Design,
         load_scenarios,
         parse_planners,
@@ -125,6 +126,8 @@ def run(args: argparse.Namespace) -> int:
             "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(time.time() - wall)),
             "total": len(tasks), "executed": summary.executed, "skipped": summary.skipped,
             "wall_s": round(wall, 1), "workers": summary.workers, "code": code_version(),
+            "spec": SPEC_REVISION,
+            "load": " ".join(f"{v:.2f}" for v in os.getloadavg()),
             "machine": f"{os.cpu_count()} CPUs, {platform.machine()}, "
                        f"Python {platform.python_version()}",
         })

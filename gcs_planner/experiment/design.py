@@ -41,6 +41,12 @@ def _spec(label: str, algorithm: str, population: int, coordinates: str, descrip
     return PlannerSpec(label, algorithm, population, dividing_points, coordinates, description)
 
 
+#: The SPEC this comparison follows (shared/SPEC.md of 2026-12-18, sha256 918c62c341ff): the
+#: clearance model of §1 (0 on the paper's files), §2.11 (the returned path: successes first;
+#: G_c, G_s, G_t by the paper's per-generation selection), §8 (paper-*: 75 deg, no clearance).
+SPEC_REVISION = ("2026-12-18 (sha256 918c62c341ff): §1 limits.clearance, §2.11 successes first, "
+                 "§8 paper-* at 75 deg without clearance")
+
 #: The paper's eight planners of Tables IV-VIII, in the paper's order (Table II).
 MAIN_PLANNERS: tuple[PlannerSpec, ...] = (
     _spec("New_6", "separate-jade", 10, "rotated", "the paper's planner, N_d = 6"),

@@ -9,6 +9,7 @@ single-threaded and the pool uses one core per worker.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import sys
@@ -21,11 +22,13 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
+from numpy.typing import NDArray
 
 from gcs_planner.evaluation import Preferences, Problem, evaluate_paths, meets
 from gcs_planner.experiment.design import Task
 from gcs_planner.scenario import Scenario
 
+FloatArray = NDArray[np.float64]
 RUNS_FILE = "runs.jsonl"
 #: The dividing points of the independent check of every final path (report column SR*).
 CHECK_DIVIDING_POINTS = 60
@@ -33,12 +36,10 @@ _THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS
                      "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
 
 
-def _round(values: Sequence[float], digits: int = 6) -> list[float]:
-    return [float(f"{v:.{digits}g}") for v in values]
-
-
 def run_task(payload: dict[str, Any]) -> dict[str, Any]:
-    """Plan one task (in a worker) and return its record. ``payload`` is plain data."""
+    """Plan one task (in a worker) and return its record. ``payload`` is plain data. Floats are
+    kept at full precision (JSON writes their repr), so a record's path re-evaluates to its
+    metrics exactly (:func:`reevaluate`)."""
     from gcs_planner.planners import plan  # registers every algorithm in the worker too
 
     scenario = Scenario.from_dict(payload["scenario"])
@@ -47,8 +48,8 @@ def run_task(payload: dict[str, Any]) -> dict[str, Any]:
     cpu_s = time.process_time() - cpu0
     path = np.array(result.path)
     metrics = [float(result.metrics[k]) for k in result.metrics]
-    check_problem = Problem.from_scenario(scenario, n_dividing=CHECK_DIVIDING_POINTS)
-    check = evaluate_paths(check_problem, path[None])[0]
+    check = evaluate_paths(_through(_check_problem(payload["scenario"]), path,
+                                    result.fixed_points), path[None])[0]
     _, _, check_success = meets(check, Preferences.from_scenario(scenario))
     p = scenario.planner
     return {
@@ -66,14 +67,50 @@ def run_task(payload: dict[str, Any]) -> dict[str, Any]:
         "generations": p.generations,
         "success": result.success,
         "feasible": result.feasible,
-        "metrics": _round(metrics),
+        "metrics": metrics,
         "convergence": dict(result.convergence),
         "elapsed_s": round(result.elapsed_s, 4),
         "cpu_s": round(cpu_s, 4),
         "check": {"dividing_points": CHECK_DIVIDING_POINTS, "success": bool(check_success),
-                  "metrics": _round(check.tolist())},
-        "path": [_round(point, 5) for point in path.tolist()],
+                  "metrics": check.tolist()},
+        "path": path.tolist(),
+        "fixed_points": result.fixed_points,
     }
+
+
+def reevaluate(record: dict[str, Any], scenario: Scenario, *,
+               n_dividing: int | None = None) -> list[float]:
+    """The global functions (eqs. 2-14) of a record's path on ``scenario`` (the one it was
+    planned on, before the run's planner settings), at the record's N_d unless ``n_dividing``
+    says otherwise: the record's ``metrics`` (or, at N_d = 60, its check) exactly."""
+    path = np.array(record["path"], dtype=np.float64)
+    problem = Problem.from_scenario(scenario, n_dividing=n_dividing or record["dividing_points"])
+    problem = _through(problem, path, record.get("fixed_points") or [])
+    out: list[float] = evaluate_paths(problem, path[None])[0].tolist()
+    return out
+
+
+def _through(problem: Problem, path: FloatArray, fixed_points: Sequence[Sequence[float]]
+             ) -> Problem:
+    """``problem`` as the planner scored ``path``: through its fixed points, exempt from the
+    terrain check and anchoring the clearance ramp."""
+    if not len(fixed_points):
+        return problem
+    fixed = np.asarray(fixed_points, dtype=np.float64).reshape(-1, 3)
+    indices = [int(np.flatnonzero(np.all(path == f, axis=1))[0]) for f in fixed]
+    return problem.with_fixed_points(fixed, tuple(indices))
+
+
+@functools.lru_cache(maxsize=16)
+def _check_problem_of(text: str) -> Problem:
+    return Problem.from_scenario(Scenario.from_json(text), n_dividing=CHECK_DIVIDING_POINTS)
+
+
+def _check_problem(scenario: dict[str, Any]) -> Problem:
+    """The problem of the N_d = 60 check, built once per scenario in a worker (its planner
+    settings do not enter it)."""
+    return _check_problem_of(json.dumps({k: v for k, v in scenario.items() if k != "planner"},
+                                        sort_keys=True))
 
 
 def payload_of(task: Task) -> dict[str, Any]:

@@ -143,3 +143,20 @@ def test_the_scenario_digest_covers_what_the_file_sets_but_the_overridden_settin
         scenario_digest(loaded.with_planner(population=10)))
     assert scenario_digest(loaded.with_planner(waypoints=9)) != scenario_digest(
         loaded.with_planner(waypoints=7))
+
+
+@pytest.mark.parametrize("name", ["paper-7", "crowded-start"])
+def test_a_stored_run_re_evaluates_to_its_stored_metrics_exactly(tmp_path: Path,
+                                                                 name: str) -> None:
+    from gcs_planner.experiment.runner import reevaluate
+
+    scenario = load_scenario(SCENARIOS / f"{name}.json")
+    design = Design(scenarios=(scenario,), labels=("New_6", "B"), studies=("main",), runs=1,
+                    generations=4)
+    run_tasks(design.tasks(), tmp_path, workers=1, progress=False)
+    records = read_records(tmp_path / RUNS_FILE)  # through JSON and back
+    assert len(records) == 2
+    for record in records:
+        assert reevaluate(record, scenario) == record["metrics"]
+        assert reevaluate(record, scenario, n_dividing=60) == record["check"]["metrics"]
+    assert any(r["fixed_points"] for r in records) == (name == "crowded-start")
