@@ -63,6 +63,10 @@ MetricName = Literal[
 ]
 
 
+Point3 = Annotated[list[float], Field(min_length=3, max_length=3,
+                                      description="[x, y, z] in scenario units.")]
+
+
 class Progress(BaseModel):
     """What a planner reports after each generation: the best path kept so far."""
 
@@ -75,10 +79,10 @@ class Progress(BaseModel):
                           "preference (SPEC §2.12).")
     feasible: bool = Field(description="The best path so far meets every constraint.")
     elapsed_s: float = Field(description="Seconds since the run started.")
-
-
-Point3 = Annotated[list[float], Field(min_length=3, max_length=3,
-                                      description="[x, y, z] in scenario units.")]
+    path: list[Point3] | None = Field(
+        None, description="The best path so far, Cartesian in scenario units, start first and "
+        "goal last, its fixed points included (null: the planner does not report it). The "
+        "operator's page draws it as the run improves it.")
 
 
 class Convergence(BaseModel):

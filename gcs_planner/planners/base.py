@@ -441,6 +441,7 @@ def run(solver: Solver, termination: Termination, *, progress: ProgressCallback 
                     success=success,
                     feasible=constraints,
                     elapsed_s=clock() - t0,
+                    path=selection.path.tolist(),
                 ))
         verdict = termination.after_step(RunState(clock(), solver.generation,
                                                   selection.meets()[2], improved))
