@@ -20,7 +20,7 @@ LATEST := .venv-latest
 LOCK_FLAGS = --universal --python-version 3.11 --generate-hashes $(UV_FLAGS)
 
 .PHONY: install install-dev run plan test test-latest fixtures lint lock lock-upgrade bench \
-	bench-quality bench-speed bench-upload bench-service paper clean
+	bench-quality bench-speed bench-upload bench-service fuzz paper clean
 
 $(PY):
 	$(PYTHON3) -m venv $(VENV)
@@ -94,6 +94,10 @@ bench-quality: $(RUN_STAMP)
 bench-upload: $(RUN_STAMP)
 	$(PY) bench/upload_speed.py
 	$(PY) bench/upload_robustness.py
+
+# Schemathesis (every phase, stateful too) against a live service for two minutes
+fuzz: $(DEV_STAMP)
+	$(PY) bench/fuzz_service.py --seconds 120
 
 # its load generator is httpx, a test tool
 bench-service: $(DEV_STAMP)
