@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+from collections import OrderedDict
 from collections.abc import AsyncIterator
 from typing import Annotated, Any
 from urllib.parse import quote
@@ -184,14 +185,36 @@ async def list_plans(
     """Jobs, newest first, without their result documents."""
     records = await store.list_jobs(status=status, limit=limit, offset=offset)
     total = await store.count_jobs(status=status)
-    jobs = []
+    items = []
     for record in records:
         live = manager.live(record.id)
-        jobs.append(JobSummary.of(record, live.progress if live is not None else None))
-    # serialized once here: FastAPI's re-validation of the response model would cost more
-    # than everything else this page does
-    page = JobList(jobs=jobs, total=total, limit=limit, offset=offset)
-    return Response(page.model_dump_json(), media_type="application/json")
+        if live is not None:
+            items.append(JobSummary.of(record, live.progress).model_dump_json())
+        else:
+            items.append(_summary_json(record))
+    # serialised here, finished jobs from a cache: FastAPI's re-validation of the response
+    # model, or pydantic for each of fifty unchanged jobs, would cost more than the page
+    body = (f'{{"jobs":[{",".join(items)}],"total":{total},"limit":{limit},'
+            f'"offset":{offset}}}')
+    return Response(body, media_type="application/json")
+
+
+#: JSON of stored jobs' summaries, by (id, updated_at): every change of a job moves updated_at.
+_SUMMARIES: OrderedDict[tuple[str, float], str] = OrderedDict()
+_SUMMARIES_MAX = 4096
+
+
+def _summary_json(record: JobRecord) -> str:
+    key = (record.id, record.updated_at)
+    text = _SUMMARIES.get(key)
+    if text is None:
+        text = JobSummary.of(record).model_dump_json()
+        _SUMMARIES[key] = text
+        if len(_SUMMARIES) > _SUMMARIES_MAX:
+            _SUMMARIES.popitem(last=False)
+    else:
+        _SUMMARIES.move_to_end(key)
+    return text
 
 
 _CONDITIONAL: Responses = {
