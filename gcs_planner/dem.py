@@ -449,9 +449,16 @@ def _resample_fd(fd: int, name: str, band: int, geo: GeoLike, bounds: BoundsLike
 
 @contextmanager
 def _quiet_gdal() -> Iterator[None]:
-    import rasterio
+    """GDAL set to read one file (no directory listing for sidecars) and not to log; rasterio's
+    warning about a raster without georeference silenced, as _check_raster refuses it by name."""
+    import warnings
 
-    with rasterio.Env(GDAL_DISABLE_READDIR_ON_OPEN="EMPTY_DIR", CPL_LOG_ERRORS="OFF"):
+    import rasterio
+    from rasterio.errors import NotGeoreferencedWarning
+
+    with warnings.catch_warnings(), rasterio.Env(GDAL_DISABLE_READDIR_ON_OPEN="EMPTY_DIR",
+                                                 CPL_LOG_ERRORS="OFF"):
+        warnings.simplefilter("ignore", NotGeoreferencedWarning)
         yield
 
 

@@ -213,6 +213,19 @@ def test_a_raster_without_a_crs_is_refused(tmp_path: Path) -> None:
         load_scenario(_save(tmp_path, scenario_doc("bare.tif")))
 
 
+def test_a_raster_with_no_georeference_at_all_is_refused_without_a_warning(
+        tmp_path: Path) -> None:
+    import rasterio
+    from rasterio.errors import NotGeoreferencedWarning
+
+    with pytest.warns(NotGeoreferencedWarning), rasterio.open(  # writing it warns, rightly
+            tmp_path / "plain.tif", "w", driver="GTiff", height=8, width=8, count=1,
+            dtype="float32") as dst:
+        dst.write(np.zeros((8, 8), dtype="float32"), 1)
+    with pytest.raises(ScenarioError, match="declares no coordinate reference system"):
+        load_scenario(_save(tmp_path, scenario_doc("plain.tif")))  # (warnings are errors here)
+
+
 def test_the_path_is_relative_to_the_scenario_file_and_made_absolute_for_results(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     (tmp_path / "maps").mkdir()
