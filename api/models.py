@@ -59,6 +59,12 @@ class JobSummary(BaseModel):
     error: str | None = Field(None, description="Why the job failed, was interrupted or "
                               "cancelled (one line).")
     has_result: bool = Field(False, description="A result document is available.")
+    flyable: bool | None = Field(None, description="The result's path may be flown (SPEC §3: "
+                                 "success and the dense check of every clearance); null: no "
+                                 "result, or not assessed.")
+    unflyable_reason: str | None = Field(None, description="Why not: the headline of the "
+                                         "result's unflyable_reasons (which zone, which "
+                                         "clearance, where).")
     links: JobLinks = Field(description="URLs of the job's other resources.")
 
     @classmethod
@@ -73,8 +79,19 @@ class JobSummary(BaseModel):
             progress=Progress.model_validate(report) if report and "generation" in report
             else None,
             error=record.error, has_result=record.has_result or record.result is not None,
+            **_flyability(record),
             links=job_links(record.id),
         )
+
+
+def _flyability(record: JobRecord) -> dict[str, Any]:
+    """flyable and the headline reason, from the result when it is loaded, else from the
+    store's summary columns."""
+    if record.result is not None:
+        reasons = record.result.get("unflyable_reasons") or []
+        return {"flyable": record.result.get("flyable"),
+                "unflyable_reason": reasons[0] if reasons else None}
+    return {"flyable": record.flyable, "unflyable_reason": record.unflyable_reason}
 
 
 class JobStatus(JobSummary):

@@ -48,6 +48,9 @@ class JobRecord:
     result: dict[str, Any] | None = None
     error: str | None = None
     has_result: bool = False
+    #: the result's flyable and its headline reason, for summaries read without the result
+    flyable: bool | None = None
+    unflyable_reason: str | None = None
 
 
 @dataclass(frozen=True)
@@ -269,6 +272,8 @@ class SqliteJobStore:
             if key in _JSON_COLUMNS:
                 value = json.loads(value) if value is not None else None
             values[key] = value
+        if values.get("flyable") is not None:
+            values["flyable"] = bool(values["flyable"])
         if "result" in values:
             values["has_result"] = values["result"] is not None
         else:
@@ -322,7 +327,9 @@ class SqliteJobStore:
 
     _SUMMARY = (
         "id, status, created_at, updated_at, started_at, finished_at, attempts, scenario_name, "
-        "progress, error, (result IS NOT NULL) AS has_result_flag"
+        "progress, error, (result IS NOT NULL) AS has_result_flag, "
+        "json_extract(result, '$.flyable') AS flyable, "
+        "json_extract(result, '$.unflyable_reasons[0]') AS unflyable_reason"
     )
 
     def list_jobs(

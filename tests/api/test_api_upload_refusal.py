@@ -174,3 +174,13 @@ def test_a_store_made_before_forced_was_recorded_gains_the_columns(tmp_path: Any
                                   forced_reasons=["the goal is enclosed"]))
     assert [(u.forced, u.forced_reasons) for u in store.list_uploads("j")] == [
         (False, []), (True, ["the goal is enclosed"])]
+
+
+def test_job_summaries_say_flyable_or_why_not(client: Any, walled: dict[str, Any],
+                                              open_job: dict[str, Any]) -> None:
+    assert walled["flyable"] is False and "kill zone" in walled["unflyable_reason"]
+    assert open_job["flyable"] is True and open_job["unflyable_reason"] is None
+    listed = {job["id"]: job for job in client.get("/plans").json()["jobs"]}
+    assert listed[walled["id"]]["flyable"] is False
+    assert listed[walled["id"]]["unflyable_reason"] == walled["result"]["unflyable_reasons"][0]
+    assert listed[open_job["id"]]["flyable"] is True
