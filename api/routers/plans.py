@@ -182,14 +182,15 @@ async def list_plans(
     limit: Annotated[int, Query(ge=1, le=500, description="Page size.")] = 50,
     offset: Annotated[int, Query(ge=0, le=1_000_000_000, description="Jobs to skip.")] = 0,
 ) -> Response:
-    """Jobs, newest first, without their result documents."""
+    """Jobs, newest first, without their result documents (nor the best path so far)."""
     records = await store.list_jobs(status=status, limit=limit, offset=offset)
     total = await store.count_jobs(status=status)
     items = []
     for record in records:
         live = manager.live(record.id)
         if live is not None:
-            items.append(JobSummary.of(record, live.progress).model_dump_json())
+            items.append(JobSummary.of(record, live.progress).model_dump_json(
+                exclude=_LIST_EXCLUDE))
         else:
             items.append(_summary_json(record))
     # serialised here, finished jobs from a cache: FastAPI's re-validation of the response
@@ -199,6 +200,8 @@ async def list_plans(
     return Response(body, media_type="application/json")
 
 
+#: The list leaves out each job's best path so far (GET /plan/{id} and its events carry it).
+_LIST_EXCLUDE: Any = {"progress": {"path"}}
 #: JSON of stored jobs' summaries, by (id, updated_at): every change of a job moves updated_at.
 _SUMMARIES: OrderedDict[tuple[str, float], str] = OrderedDict()
 _SUMMARIES_MAX = 4096
@@ -208,7 +211,7 @@ def _summary_json(record: JobRecord) -> str:
     key = (record.id, record.updated_at)
     text = _SUMMARIES.get(key)
     if text is None:
-        text = JobSummary.of(record).model_dump_json()
+        text = JobSummary.of(record).model_dump_json(exclude=_LIST_EXCLUDE)
         _SUMMARIES[key] = text
         if len(_SUMMARIES) > _SUMMARIES_MAX:
             _SUMMARIES.popitem(last=False)

@@ -331,3 +331,10 @@ def test_a_geojson_scenario_is_taken_as_application_geo_json(client: Any) -> Non
     assert "start" in problem["detail"]
     schema = client.get("/openapi.json").json()
     assert "application/geo+json" in schema["paths"]["/plan"]["post"]["requestBody"]["content"]
+
+
+def test_the_job_list_leaves_out_the_paths(client: Any) -> None:
+    job_id = finished_job(client)
+    listed = next(j for j in client.get("/plans").json()["jobs"] if j["id"] == job_id)
+    assert listed["progress"]["generation"] == 10 and "path" not in listed["progress"]
+    assert listed["has_result"] is True and "result" not in listed
