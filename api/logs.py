@@ -17,7 +17,8 @@ request_id_var: ContextVar[str | None] = ContextVar("gcs_request_id", default=No
 job_id_var: ContextVar[str | None] = ContextVar("gcs_job_id", default=None)
 
 #: Attributes of a LogRecord that are the record itself, not something a caller added.
-_STANDARD = set(vars(logging.makeLogRecord({}))) | {"message", "asctime", "taskName"}
+_STANDARD = set(vars(logging.makeLogRecord({}))) | {"message", "asctime", "taskName",
+                                                     "color_message"}  # uvicorn's ANSI copy
 
 
 class JsonLines(logging.Formatter):
