@@ -81,29 +81,41 @@ class Flat:
 
 
 class Grid:
-    """Bilinear interpolation of a regular grid (scipy's RegularGridInterpolator)."""
+    """Bilinear interpolation of a regular grid: ``heights[r][c]`` at (x0 + c dx, y0 + r dy),
+    each cell's four corners weighted by the point's offsets in it (numpy only: no scipy import
+    inside a plan's time budget, and no per-call overhead)."""
 
     def __init__(self, origin: tuple[float, float], spacing: tuple[float, float],
                  heights: ArrayLike) -> None:
-        from scipy.interpolate import RegularGridInterpolator  # only grids need scipy
-
-        table = np.asarray(heights, dtype=np.float64)
+        table = np.array(heights, dtype=np.float64)  # its own copy
         rows, cols = table.shape
         self.xs = origin[0] + spacing[0] * np.arange(cols)
         self.ys = origin[1] + spacing[1] * np.arange(rows)
-        self._interp = RegularGridInterpolator((self.ys, self.xs), table, method="linear",
-                                               bounds_error=False, fill_value=np.nan)
+        self._table = table
+        self._origin = (float(origin[0]), float(origin[1]))
+        self._spacing = (float(spacing[0]), float(spacing[1]))
 
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
         xa, ya = np.broadcast_arrays(np.asarray(x, dtype=np.float64),
                                      np.asarray(y, dtype=np.float64))
-        out: FloatArray = self._interp(np.stack([ya, xa], axis=-1)).reshape(xa.shape)
-        if np.isnan(out).any():
-            bad = np.argwhere(np.isnan(out))[0]
+        inside = (xa >= self.xs[0]) & (xa <= self.xs[-1]) & (ya >= self.ys[0]) & (
+            ya <= self.ys[-1])
+        if not inside.all():
+            bad = np.argwhere(~inside)[0]
             raise TerrainError(
                 f"({float(xa[tuple(bad)])}, {float(ya[tuple(bad)])}) is outside the terrain grid "
                 f"x [{self.xs[0]}, {self.xs[-1]}], y [{self.ys[0]}, {self.ys[-1]}]"
             )
+        rows, cols = self._table.shape
+        fx = (xa - self._origin[0]) / self._spacing[0]
+        fy = (ya - self._origin[1]) / self._spacing[1]
+        c = np.clip(np.floor(fx), 0, cols - 2).astype(np.intp)
+        r = np.clip(np.floor(fy), 0, rows - 2).astype(np.intp)
+        tx, ty = np.clip(fx - c, 0.0, 1.0), np.clip(fy - r, 0.0, 1.0)
+        t = self._table
+        low = t[r, c] + tx * (t[r, c + 1] - t[r, c])
+        high = t[r + 1, c] + tx * (t[r + 1, c + 1] - t[r + 1, c])
+        out: FloatArray = low + ty * (high - low)
         return out
 
     def height_clamped(self, x: FloatArray, y: FloatArray) -> FloatArray:
@@ -123,7 +135,5 @@ def terrain_from_spec(spec: ShekelTerrain | GridTerrain | FlatTerrain | object) 
         return Flat(spec.height)
     if getattr(spec, "kind", None) == "geotiff":  # a DEM resampled onto a grid (gcs_planner.dem)
         grid = spec.grid()  # type: ignore[attr-defined]
-        # a writable copy: the cached heights are read-only, and scipy's fast bilinear path
-        # needs a writable buffer (a read-only one halves the speed)
-        return Grid(grid.origin, grid.spacing, np.array(grid.heights))
+        return Grid(grid.origin, grid.spacing, grid.heights)
     raise TerrainError(f"unsupported terrain {spec!r}")
