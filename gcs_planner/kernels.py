@@ -175,22 +175,20 @@ def point_heights(kind: int, tsc: FloatArray, ttab: FloatArray, txs: FloatArray,
                   tys: FloatArray, pts: FloatArray,
                   out: FloatArray) -> None:  # pragma: no cover - compiled
     """map(x, y) under points (m, 3) into ``out`` (m,), clamped into a grid's extent as
-    Terrain.height_clamped. Eq. (26) is summed peak by peak for all points at once (a loop the
-    compiler vectorises over the points), each point's terms in the peaks' order, so the sum
-    is the same on every CPU."""
+    Terrain.height_clamped. Eq. (26) adds each point's terms in the peaks' order (no
+    reassociation: the same sum on every CPU)."""
     m = pts.shape[0]
     if kind == SHEKEL:
         a1, a2, c = ttab[0], ttab[1], ttab[2]
         scale, offset = tsc[0], tsc[1]
         for i in range(m):
-            out[i] = 0.0
-        for k in range(a1.shape[0]):
-            for i in range(m):
-                dx = pts[i, 0] - a1[k]
-                dy = pts[i, 1] - a2[k]
-                out[i] += scale / (dx * dx + dy * dy + c[k])
-        for i in range(m):
-            out[i] += offset
+            x, y = pts[i, 0], pts[i, 1]
+            total = 0.0
+            for k in range(a1.shape[0]):
+                dx = x - a1[k]
+                dy = y - a2[k]
+                total += scale / (dx * dx + dy * dy + c[k])
+            out[i] = total + offset
     elif kind == GRID:
         nx, ny = txs.shape[0], tys.shape[0]
         for i in range(m):
@@ -223,13 +221,16 @@ def segment_risks(sites: FloatArray, grid: FloatArray, cells: NDArray[np.int64],
     if sites.shape[0] == 0:
         return
     n_y, n_x = grid[3], grid[4]
+    # a point the rounded product puts in a neighbouring cell is listed there too (the cells
+    # are grown by a hair, Threats._build_grid), and the terms it adds are the same
+    per_cell = 1.0 / grid[2]
     for s in range(n_seg):
         kill = 0.0
         radar = 0.0
         for i in range(s * nd, (s + 1) * nd):
             x, y, z = pts[i, 0], pts[i, 1], pts[i, 2]
-            col = min(max(math.floor((x - grid[0]) / grid[2]) + 1.0, 0.0), n_x - 1.0)
-            row = min(max(math.floor((y - grid[1]) / grid[2]) + 1.0, 0.0), n_y - 1.0)
+            col = min(max(math.floor((x - grid[0]) * per_cell) + 1.0, 0.0), n_x - 1.0)
+            row = min(max(math.floor((y - grid[1]) * per_cell) + 1.0, 0.0), n_y - 1.0)
             cell = int(row) * int(n_x) + int(col)
             first = cells[cell, 0]
             for m in range(cells[cell, 1]):
@@ -696,3 +697,36 @@ def select_index(metrics: FloatArray, prefs: FloatArray, use_prefs: bool,
         if va < vb or (va == vb and (a[1] < b[1] or (a[1] == b[1] and a[0] < b[0]))):
             best = i
     return best
+
+
+@njit(cache=True, error_model="numpy")
+def dominance_counts(metrics: FloatArray) -> NDArray[np.int64]:  # pragma: no cover - compiled
+    """How many rows of ``metrics`` (P, 8) dominate each one under the priority levels of
+    §III.B (evaluation.waypoint_dominates for every pair), O(P^2) without the (P, P) arrays."""
+    n = metrics.shape[0]
+    out = np.zeros(n, dtype=np.int64)
+    ok = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        m = metrics[i]
+        ok[i] = not (m[4] > 0 or m[5] > 0 or m[6] > 0 or m[7] > 0)
+    for i in range(n):
+        a0, a1, a2, a3 = metrics[i, 0], metrics[i, 1], metrics[i, 2], metrics[i, 3]
+        g0, g1, g2, g3 = metrics[i, 4], metrics[i, 5], metrics[i, 6], metrics[i, 7]
+        for j in range(n):
+            if i == j:
+                continue
+            b0, b1, b2, b3 = metrics[j, 0], metrics[j, 1], metrics[j, 2], metrics[j, 3]
+            if ok[i] and not ok[j]:
+                wins = True
+            elif ok[i]:
+                primary = _pareto2(a0, a1, b0, b1)
+                wins = primary or (not _pareto2(b0, b1, a0, a1) and _pareto2(a2, a3, b2, b3))
+            elif not ok[j]:
+                h0, h1, h2, h3 = metrics[j, 4], metrics[j, 5], metrics[j, 6], metrics[j, 7]
+                wins = (g0 <= h0 and g1 <= h1 and g2 <= h2 and g3 <= h3
+                        and (g0 < h0 or g1 < h1 or g2 < h2 or g3 < h3))
+            else:
+                wins = False
+            if wins:
+                out[j] += 1
+    return out

@@ -308,3 +308,17 @@ def test_whether_one_path_meets_the_preferences_is_read_as_for_a_batch() -> None
     for k, row in enumerate(rows):
         assert tuple(bool(v) for v in meets(row, Preferences())) == tuple(
             bool(b[k]) for b in batch)
+
+
+def test_the_compiled_dominance_counts_are_the_priority_dominance_of_every_pair() -> None:
+    from gcs_planner.evaluation import waypoint_dominates
+    from gcs_planner.kernels import dominance_counts
+
+    rng = np.random.default_rng(14)
+    for _ in range(40):
+        n = int(rng.integers(2, 40))
+        objectives = rng.integers(0, 3, (n, 4)).astype(float)
+        violations = rng.integers(0, 3, (n, 4)) * (rng.random((n, 4)) < 0.4)
+        metrics = np.column_stack([objectives, violations.astype(float)])
+        expected = waypoint_dominates(metrics[:, None, :], metrics[None, :, :]).sum(axis=0)
+        np.testing.assert_array_equal(dominance_counts(metrics), expected)

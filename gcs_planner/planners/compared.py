@@ -141,7 +141,14 @@ def dominance_matrix(metrics: FloatArray) -> NDArray[np.bool_]:
 
 
 def dominance_counts(metrics: FloatArray) -> IntArray:
-    """How many paths of ``metrics`` (P, 8) dominate each one (priority levels of §III.B)."""
+    """How many paths of ``metrics`` (P, 8) dominate each one (priority levels of §III.B);
+    compiled (kernels.dominance_counts) unless the kernels are off."""
+    from gcs_planner import kernels
+
+    if kernels.ENABLED:
+        fast: IntArray = kernels.dominance_counts(
+            np.require(metrics, dtype=np.float64, requirements=["C", "W"]))
+        return fast
     counts: IntArray = dominance_matrix(metrics).sum(axis=0).astype(np.int64)
     return counts
 
