@@ -9,8 +9,9 @@ alternate DEM / grid so machine load falls on both alike.
     python bench/dem_plan.py [--seeds 25] [--scenario scenarios/dem-valley.json]
 
 Prints: the DEM's first read and resampling, a cached look-up, and per planner the median job
-time of each terrain with their ratio, and how many seeds succeeded / were collision-free /
-flyable.
+time of each terrain with their ratio (and the median of each seed's DEM / grid ratio, which
+machine load disturbs less), how many seeds succeeded / were collision-free / flyable, and why
+the others are not flyable.
 """
 
 from __future__ import annotations
@@ -99,8 +100,12 @@ def main() -> int:
                 paths[name] = result.path
             same_paths += int(paths["dem"] == paths["grid"])
         m_dem, m_grid = statistics.median(times["dem"]), statistics.median(times["grid"])
+        # each seed's DEM job against the grid job run just after it: load moves both alike
+        paired = statistics.median(d / g for d, g in zip(times["dem"], times["grid"],
+                                                          strict=True))
         print(f"{algorithm:<20} DEM median {m_dem:.3f} s, grid median {m_grid:.3f} s, ratio "
-              f"{m_dem / m_grid:.3f}; success / collision-free / flyable: DEM "
+              f"{m_dem / m_grid:.3f} (median of the seeds' ratios {paired:.3f}); success / "
+              "collision-free / flyable: DEM "
               f"{'/'.join(map(str, counts['dem']))}, grid {'/'.join(map(str, counts['grid']))}"
               f" of {args.seeds}; identical paths {same_paths}/{args.seeds}", flush=True)
         if failing:
