@@ -84,19 +84,24 @@ def plot_paths(results: Results, path: Path) -> None:
     """Fig. 9: the best paths of New_6/12/18 per scenario over the terrain and the zones."""
     scen = results.scenarios
     with figure(path, "Fig. 9: best paths of New_6 (*), New_12 (diamond), New_18 (o); missile "
-                "(red) and radar (orange) zones", len(scen), (4.6, 4.4)) as (plt, axes):
+                "(red) and radar (orange) zones", len(scen), (4.6, 4.4)) as (_, axes):
+        from matplotlib.collections import PatchCollection
+        from matplotlib.patches import Circle
+
         for ax, s in zip(axes, scen, strict=True):
             problem = Problem.from_scenario(s)
             (x0, x1), (y0, y1) = problem.bounds[0], problem.bounds[1]
             gx, gy = np.meshgrid(np.linspace(x0, x1, 160), np.linspace(y0, y1, 160))
             ax.contourf(gx, gy, problem.ground(np.stack([gx, gy, gx * 0], axis=-1)),
                         levels=14, cmap="Greys", alpha=0.55)
-            for k in range(len(problem.threat_radius)):
-                c = problem.threat_centre[k]
-                missile = k < problem.n_missiles
-                ax.add_patch(plt.Circle((c[0], c[1]), problem.threat_radius[k], fill=False,
-                                        color="darkred" if missile else "orange",
-                                        linewidth=0.9 if missile else 0.6))
+            m = problem.n_missiles
+            for zones, colour, width in ((slice(m, None), "orange", 0.6),
+                                         (slice(0, m), "darkred", 0.9)):
+                circles = [Circle((c[0], c[1]), r) for c, r in
+                           zip(problem.threat_centre[zones], problem.threat_radius[zones],
+                               strict=True)]
+                ax.add_collection(PatchCollection(circles, facecolor="none", edgecolor=colour,
+                                                  linewidth=width))
             for label, (style, colour) in FIG9_STYLE.items():
                 rec = best_record(results.records(label, s.name), Preferences.from_scenario(s))
                 if rec is None:
