@@ -4,8 +4,9 @@ measured in the same run, and against a brute-force sampler (20,001 points per s
 
     python bench/verify_speed.py [--paths 40] [--repeat 7]
 
-Paths: the planned separate-jade-plus path of each scenario and random jitters of it (the
-kind the planner checks while it ranks candidates). Each figure is the median over paths of the
+Paths: the planned separate-jade-plus path of each scenario and random jitters of it (0.005
+units, the kind the planner checks while it ranks candidates; ``clear`` counts those the dense
+check calls collision-free). Each figure is the median over paths of the
 fastest of ``--repeat`` calls (robust to the load of a shared machine); ratios are against the
 evaluation of the same path. The brute-force column also checks that no path the dense check
 calls collision-free breaks a clearance at any brute-force sample.
@@ -63,7 +64,7 @@ def main() -> int:
     print(f"{os.cpu_count()} cores, load average {load:.1f}; medians over paths of the fastest "
           f"of {args.repeat} calls, milliseconds")
     print(f"{'scenario':<14} {'samples':>7} {'evaluate':>9} {'verify_paths':>12} {'ratio':>6} "
-          f"{'verify_path':>11} {'ratio':>6} {'brute':>8} {'ratio':>6} {'unsafe':>6}")
+          f"{'verify_path':>11} {'ratio':>6} {'brute':>8} {'ratio':>6} {'clear':>5} {'unsafe':>6}")
     root = Path(__file__).resolve().parent.parent
     rng = np.random.default_rng(0)
     for name in args.scenarios:
@@ -79,10 +80,10 @@ def main() -> int:
         paths = [base]
         for _ in range(args.paths - 1):
             p = base.copy()
-            p[1:-1] += rng.normal(0.0, 0.02, p[1:-1].shape)
+            p[1:-1] += rng.normal(0.0, 0.005, p[1:-1].shape)
             paths.append(p)
         ev, vp, v1, bf = [], [], [], []
-        unsafe = 0
+        unsafe = clear = 0
         samples = 0
         for p in paths:
             ev.append(fastest(lambda p=p, q=problem: evaluate_paths(q, p[None]), args.repeat))
@@ -93,11 +94,12 @@ def main() -> int:
             bf.append(time.perf_counter() - t0)
             v = verify_path(problem, p)
             samples = v.terrain_samples
+            clear += v.collision_free
             if v.collision_free and (terrain < -1e-9 or zone < 0 or not v.inside_bounds):
                 unsafe += 1
         e, a, b, c = (statistics.median(x) * 1e3 for x in (ev, vp, v1, bf))
         print(f"{name:<14} {samples:>7} {e:>9.3f} {a:>12.3f} {a / e:>6.1f} {b:>11.3f} "
-              f"{b / e:>6.1f} {c:>8.1f} {c / e:>6.0f} {unsafe:>6}")
+              f"{b / e:>6.1f} {c:>8.1f} {c / e:>6.0f} {clear:>5} {unsafe:>6}")
     return 0
 
 

@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs_planner.evaluation import Problem
-from gcs_planner.geometry import segment_zone_closest
+from gcs_planner.geometry import segment_zone_closest, segments_clear_of_zones
 from gcs_planner.terrain import Flat, Grid, Shekel, Terrain
 
 if TYPE_CHECKING:
@@ -270,8 +270,8 @@ def terrain_check(problem: Problem, paths: FloatArray, resolution: Resolution, *
                           resolution)
     bound = _refine(problem, pts[rows, piece], pts[rows, piece + 1], bound,
                     np.minimum(at_ends[rows, piece], at_ends[rows, piece + 1]),
-                    np.minimum(beyond[rows, piece], beyond[rows, piece + 1]), anchors,
-                    resolution)
+                    np.minimum(beyond[rows, piece], beyond[rows, piece + 1]) if heights
+                    else None, anchors, resolution)
     segment = position[:-1] // 2
 
     def least(value: FloatArray) -> tuple[IntArray, FloatArray]:
@@ -314,20 +314,22 @@ MAX_REFINED = 4096
 
 
 def _refine(problem: Problem, p0: FloatArray, p1: FloatArray, bound: _Bounds,
-            ends: FloatArray, ends_height: FloatArray, anchors: FloatArray,
+            ends: FloatArray, ends_height: FloatArray | None, anchors: FloatArray,
             resolution: Resolution) -> _Bounds:
     """``bound`` bounded again over finer pieces where it is undecided: the margin where its
     bound is negative but the pieces' ends (``ends``, exact) are not, the least height beyond
     the ramps where its bound is below the terrain clearance but the ends' (``ends_height``)
-    are not. So a path the coarse sampling cannot prove clear is proved clear, or its least
-    figures found, whenever the terrain allows it within the rounds; the bounds stay safe
-    where the refinement stops."""
+    are not (without ``ends_height``, the margin alone). So a path the coarse sampling cannot
+    prove clear is proved clear, or its least figures found, whenever the terrain allows it
+    within the rounds; the bounds stay safe where the refinement stops."""
     if resolution.bound == 0:
         return bound
     big_t = problem.terrain_clearance
     margin = _refined(problem, p0, p1, anchors, resolution, ends, 0.0,
                       (bound.margin, bound.t_margin, bound.required),
                       lambda b: (b.margin, b.t_margin, b.required), heights=False)
+    if ends_height is None:
+        return replace(bound, margin=margin[0], t_margin=margin[1], required=margin[2])
     height = _refined(problem, p0, p1, anchors, resolution, ends_height, big_t,
                       (bound.height, bound.t_height, bound.height),
                       lambda b: (b.height, b.t_height, b.height), heights=True)
@@ -551,13 +553,23 @@ class Verification:
 
 def verify_paths(problem: Problem, paths: FloatArray, *,
                  resolution: Resolution | None = None) -> BoolArray:
-    """collision_free for each path of a batch (P, N, 3) -> (P,)."""
+    """collision_free for each path of a batch (P, N, 3) -> (P,). The verdict alone: zones
+    out of reach of the paths are not measured (a zone at exactly the clearance counts as too
+    near here), the terrain figures are not located."""
     paths = np.asarray(paths, dtype=np.float64)
     res = resolution or terrain_resolution(problem.terrain)
-    zones = kill_zone_check(problem, paths)
-    ground = terrain_check(problem, paths, res, heights=False)
-    out: BoolArray = (_zones_kept(problem, zones.clearance) & (ground.margin >= -ROUNDING)
-                      & (outside_bounds(problem, paths) < 0))
+    out: BoolArray = outside_bounds(problem, paths) < 0
+    m = problem.n_missiles
+    if m:
+        a, b = paths[:, :-1].reshape(-1, 3), paths[:, 1:].reshape(-1, 3)
+        clear = segments_clear_of_zones(a, b, problem.threat_centre[:m],
+                                        problem.threat_vertical_weight[:m],
+                                        problem.threat_radius[:m] + problem.zone_margin)
+        out &= clear.reshape(len(paths), -1).all(axis=1)
+    if out.any():
+        keep = np.flatnonzero(out)
+        ground = terrain_check(problem, paths[keep], res, heights=False)
+        out[keep] = ground.margin >= -ROUNDING
     return out
 
 
