@@ -17,7 +17,7 @@ from api.deps import require_api_key
 from api.jobs import JobManager
 from api.metrics import ServiceMetrics
 from api.middleware import BodySizeLimit, RequestContext
-from api.routers import health, plans, terrain
+from api.routers import health, page, plans, terrain
 from api.settings import Settings, get_settings
 from api.store import AsyncStore, open_store
 from api.uploads import Uploader
@@ -96,6 +96,7 @@ def create_app(settings: Settings | None = None, *,
     app.include_router(plans.router, dependencies=secured)
     app.include_router(terrain.router, dependencies=secured)
     app.include_router(health.metrics_router, dependencies=secured)
+    page.install(app, secured)  # GET /, its assets, and the scenario endpoints it uses
     docs.install(app)
 
     def build_openapi() -> dict[str, Any]:

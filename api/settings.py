@@ -131,6 +131,35 @@ class Settings(BaseSettings):
         """Where scenarios' geotiff paths are looked up: only in terrain_dir."""
         return TerrainFiles(self.terrain_dir, confined=True)
 
+    # -- the operator's page (GET /) -----------------------------------------------------------
+    tile_url: str | None = Field(
+        None, description="Map tiles for the page, an http(s) URL template with {z}, {x} and "
+        "{y} (and optionally {s}): the map is then drawn in latitude/longitude over them. "
+        "Unset (the default): the page works offline, in scenario units over the terrain the "
+        "service renders.")
+    tile_attribution: str = Field("", max_length=500, description="Attribution shown under "
+                                  "the tiles of GCS_TILE_URL (plain text).")
+    tile_max_zoom: int = Field(19, ge=0, le=24, description="Deepest zoom level the tiles of "
+                               "GCS_TILE_URL have.")
+    scenario_dir: Path | None = Field(
+        None, description="Directory of scenario files (*.json) the page offers to open, read "
+        "only; unset: the scenarios/ folder of the source tree the service runs from, if any.")
+
+    @field_validator("tile_url")
+    @classmethod
+    def _tile_template(cls, value: str | None) -> str | None:
+        if value is None or not value.strip():
+            return None
+        from urllib.parse import urlsplit
+
+        parts = urlsplit(value.strip())
+        if parts.scheme not in ("http", "https") or not parts.netloc:
+            raise ValueError("GCS_TILE_URL must be an http or https URL")
+        missing = [key for key in ("{z}", "{x}", "{y}") if key not in value]
+        if missing:
+            raise ValueError(f"GCS_TILE_URL must contain {', '.join(missing)}")
+        return value.strip()
+
     @field_validator("upload_allow", mode="before")
     @classmethod
     def _split(cls, value: Any) -> Any:

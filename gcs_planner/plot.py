@@ -13,6 +13,7 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -23,11 +24,14 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from gcs_planner.result import PlanResult
 from gcs_planner.scenario import Scenario
 from gcs_planner.terrain import terrain_from_spec
+
+if TYPE_CHECKING:
+    from gcs_planner.evaluation import Problem
 
 FloatArray = NDArray[np.float64]
 
@@ -123,8 +127,13 @@ def profile(result: PlanResult, *, samples: int = 2000) -> Profile:
     """The altitude profile of ``result``'s path (:class:`Profile`)."""
     from gcs_planner.flyability import result_problem
 
-    problem = result_problem(result)
-    path = np.asarray(result.path, dtype=np.float64)
+    return track_profile(result_problem(result), result.path, samples=samples)
+
+
+def track_profile(problem: Problem, path: ArrayLike, *, samples: int = 2000) -> Profile:
+    """The altitude profile of any ``path`` (N, 3) over ``problem``: a path still being
+    planned, too (the service's page draws it as the run improves it)."""
+    path = np.asarray(path, dtype=np.float64)
     legs = np.hypot(*np.diff(path[:, :2], axis=0).T)
     waypoints = np.concatenate([[0.0], np.cumsum(legs)])
     along = np.unique(np.concatenate([np.linspace(0.0, waypoints[-1], samples), waypoints]))

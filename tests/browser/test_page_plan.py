@@ -1,0 +1,214 @@
+"""The operator's page plans, shows and uploads a scenario: paper-30 opened, planned with live
+progress, its path and profile drawn, its QGroundControl mission downloaded, its upload refused
+as the API refuses it and then forced to the mock autopilot and verified; a flyable scenario
+uploaded without force; a long plan cancelled."""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from typing import Any
+
+import httpx
+import pytest
+from page_helpers import Recorder, needs_chromium, open_scenario
+from playwright.sync_api import Page, expect
+
+pytestmark = [needs_chromium, pytest.mark.network, pytest.mark.slow]
+
+AT_LEAST_3 = re.compile(r"^([3-9]|[1-9][0-9]+)$")
+
+
+def job_id(page: Page) -> str:
+    match = re.search(r"job=([0-9a-f]+)", page.url)
+    assert match is not None, page.url
+    return match.group(1)
+
+
+def api_job(service: Any, job: str) -> dict[str, Any]:
+    with service.client() as http:
+        doc: dict[str, Any] = http.get(f"/plan/{job}").json()
+    return doc
+
+
+def plan_to_the_end(page: Page) -> None:
+    page.click("#plan-button")
+    expect(page.locator("body")).to_have_attribute("data-job", re.compile("^done-"),
+                                                   timeout=90_000)
+
+
+def test_paper_30_is_planned_live_drawn_exported_and_uploaded_from_the_page(
+        page: Page, service: Any, recorder: Recorder, vehicle: int, tmp_path: Any) -> None:
+    open_scenario(page, service, "paper-30")
+    # the scenario on the map: 30 kill zones (balls) and their radars, start and goal
+    expect(page.locator("path.zone-ball")).to_have_count(30)
+    expect(page.locator("path.radar-ball")).to_have_count(30)
+    expect(page.locator(".mk-start")).to_have_count(1)
+    expect(page.locator(".mk-goal")).to_have_count(1)
+    expect(page.locator("img.terrain-image")).to_have_count(1)
+
+    page.click("#plan-button")
+    # live: progress updates arrive over the event stream, each drawing the best path so far
+    expect(page.locator("#progress-count")).to_have_attribute("data-count", AT_LEAST_3,
+                                                               timeout=60_000)
+    expect(page.locator("#map")).to_have_attribute("data-progress-paths", AT_LEAST_3)
+    expect(page.locator("#chart")).to_have_attribute("data-points", AT_LEAST_3)
+    expect(page.locator("body")).to_have_attribute("data-job", "done-succeeded",
+                                                   timeout=90_000)
+    job = job_id(page)
+    doc = api_job(service, job)
+    result = doc["result"]
+    assert doc["status"] == "succeeded"
+
+    # the final path as the API has it: every waypoint drawn, the verdict and its reasons
+    expect(page.locator("#map")).to_have_attribute("data-path", "final")
+    expect(page.locator("path.path-final")).to_have_count(1)
+    expect(page.locator("path.waypoint")).to_have_count(len(result["path"]) - 2)
+    verdict = page.locator("#verdict")
+    expect(verdict).to_have_attribute("data-flyable", str(result["flyable"]).lower())
+    if result["unflyable_reasons"]:
+        expect(verdict).to_contain_text(result["unflyable_reasons"][0])
+    expect(page.locator("#chart")).to_have_attribute("data-points",
+                                                     str(len(result["history"])))
+
+    # the altitude profile of that path, with the kill zones it passes
+    profile = page.locator("#profile-svg")
+    expect(profile.locator("polyline.profile-path")).to_have_count(1)
+    expect(profile.locator("polygon.ground")).to_have_count(1)
+    with service.client() as http:
+        expected = http.get(f"/plan/{job}/profile").json()
+    expect(profile).to_have_attribute("data-samples", str(len(expected["distance"])))
+    through = " ".join(f"missiles.{z['index']}" for z in expected["zones"]
+                       if z["relation"] == "through")
+    expect(profile).to_have_attribute("data-crossed", through)
+    # hovering the profile puts the cursor on the map, and the readout says where
+    box = profile.bounding_box()
+    assert box is not None
+    page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.5)
+    expect(page.locator("path.map-cursor")).to_have_count(1)
+    expect(page.locator("#profile-readout")).to_contain_text("path")
+
+    # the mission: the QGroundControl plan downloads as the API exports it
+    page.click("#tab-mission")
+    with page.expect_download() as download_info:
+        page.click("button[data-format='qgc']")
+    download = download_info.value
+    assert download.suggested_filename.endswith(".plan")
+    saved = tmp_path / download.suggested_filename
+    download.save_as(saved)
+    plan = json.loads(saved.read_text())
+    with service.client() as http:
+        assert plan == http.get(f"/plan/{job}/mission", params={"format": "qgc"}).json()
+    assert plan["fileType"] == "Plan"
+
+    # the upload is refused as the API refuses it (not flyable, no geo origin) ...
+    endpoint = f"udpout:127.0.0.1:{vehicle}"
+    page.fill("#upload-endpoint", endpoint)
+    page.click("#upload-button")
+    refused = page.locator("#upload-refused")
+    expect(refused).to_contain_text("Refused (409)")
+    with service.client() as http:
+        problem = http.post(f"/plan/{job}/upload", json={"endpoint": endpoint}).json()
+        assert http.get(f"/plan/{job}/uploads").json()["uploads"] == []
+    expect(refused).to_contain_text(problem["detail"])
+    for reason in problem["unflyable_reasons"][1:]:
+        expect(refused).to_contain_text(reason)
+    # ... and forced, it reaches the mock autopilot, which reads back the same mission
+    page.check("#upload-force")
+    page.click("#upload-button")
+    outcome = page.locator("#upload-result")
+    expect(outcome).to_have_attribute("data-status", "succeeded", timeout=60_000)
+    expect(outcome).to_contain_text("verified")
+    expect(outcome).to_contain_text("forced")
+    with service.client() as http:
+        (upload,) = http.get(f"/plan/{job}/uploads").json()["uploads"]
+    assert upload["verified"] is True and upload["forced"] is True
+    expect(outcome).to_contain_text(f"{upload['items']} items")
+    expect(page.locator("#upload-history tbody tr")).to_have_count(1)
+
+    recorder.check(expected_statuses=(409,))
+
+
+def test_a_flyable_plan_uploads_without_force_and_is_verified(
+        page: Page, service: Any, recorder: Recorder, vehicle: int) -> None:
+    open_scenario(page, service, "example")
+    plan_to_the_end(page)
+    result = api_job(service, job_id(page))["result"]
+    assert result["flyable"] is True
+    expect(page.locator("#verdict")).to_have_attribute("data-flyable", "true")
+    # a scenario with geo: the profile is in metres above mean sea level
+    expect(page.locator("#profile-svg text").filter(has_text="m AMSL")).to_have_count(1)
+    page.click("#tab-mission")
+    expect(page.locator("#mission-warning")).to_have_count(0)
+    page.fill("#upload-endpoint", f"udpout:127.0.0.1:{vehicle}")
+    page.click("#upload-button")
+    outcome = page.locator("#upload-result")
+    expect(outcome).to_have_attribute("data-status", "succeeded", timeout=60_000)
+    expect(outcome.locator(".upload-headline")).to_contain_text("verified")
+    expect(outcome.locator(".upload-headline")).not_to_contain_text("forced")
+    recorder.check()
+
+
+def test_a_long_plan_is_cancelled_from_the_page_and_keeps_its_best_path(
+        page: Page, service: Any, recorder: Recorder) -> None:
+    open_scenario(page, service, "paper-60")
+    generations = page.locator("input[data-pointer='/planner/generations']")
+    generations.fill("2000")
+    generations.press("Tab")
+    page.click("#plan-button")
+    expect(page.locator("#progress-count")).to_have_attribute("data-count", AT_LEAST_3,
+                                                               timeout=60_000)
+    expect(page.locator("#cancel-button")).to_be_enabled()
+    page.click("#cancel-button")
+    expect(page.locator("body")).to_have_attribute("data-job", "done-cancelled",
+                                                   timeout=60_000)
+    doc = api_job(service, job_id(page))
+    assert doc["status"] == "cancelled"
+    assert doc["result"]["stopped_early"] is True
+    assert doc["progress"]["generation"] < 2000
+    expect(page.locator("#job-line")).to_contain_text("cancelled")
+    expect(page.locator("#metrics-title")).to_have_text("Best path when stopped")
+    expect(page.locator("#map")).to_have_attribute("data-path", "final")
+    expect(page.locator("#cancel-button")).to_be_disabled()
+    recorder.check()
+
+
+def test_the_jobs_list_shows_status_and_flyable_and_opens_a_job(
+        page: Page, service: Any, recorder: Recorder) -> None:
+    with service.client() as http:
+        scenario = http.get("/scenarios/paper-7").json()
+        job = http.post("/plan", json=scenario).json()["id"]
+        for _ in range(600):
+            done = http.get(f"/plan/{job}").json()
+            if done["status"] not in ("queued", "running"):
+                break
+            time.sleep(0.1)
+        listed = http.get("/plans").json()["jobs"]
+    assert done["status"] == "succeeded"
+    open_scenario(page, service, "paper-7")
+    page.click("#tab-jobs")
+    rows = page.locator("#jobs-table tbody tr")
+    expect(rows).to_have_count(len(listed))
+    row = page.locator(f"#jobs-table tr[data-job='{job}']")
+    expect(row.locator(".state")).to_have_text("succeeded")
+    expect(row.locator("td.flyable")).to_have_text("yes" if done["result"]["flyable"] else "no")
+    row.get_by_role("button", name=re.compile("^Open job")).click()
+    expect(page.locator("body")).to_have_attribute("data-job", "done-succeeded")
+    assert job_id(page) == job
+    expect(page.locator("path.waypoint")).to_have_count(len(done["result"]["path"]) - 2)
+    recorder.check()
+
+
+def test_every_request_of_the_page_goes_to_the_service(
+        page: Page, service: Any, recorder: Recorder) -> None:
+    open_scenario(page, service, "flank-30")
+    expect(page.locator("path.zone-cylinder")).to_have_count(30)
+    assert recorder.requests, "the page made no request at all"
+    assert all(url.startswith(service.url) or url.startswith(("data:", "blob:"))
+               for url in recorder.requests)
+    with httpx.Client(base_url=service.url) as http:
+        answer = http.get("/")
+    policy = answer.headers["content-security-policy"]
+    assert "connect-src 'self'" in policy and "script-src 'self'" in policy
+    recorder.check()
