@@ -98,10 +98,11 @@ class Recorder:
 
 
 def start_service(tmp: Path, **settings: Any) -> ServiceProcess:
-    """The service on loopback: two workers, progress reported every 20 ms."""
+    """The service on loopback: two workers, every generation's progress reported (paper-30
+    plans its 100 generations in a fraction of a second on a fast machine)."""
     return ServiceProcess(
         tmp / "jobs.sqlite3", log=tmp / "service.log", args=("--workers", "2"),
-        upload_timeout_s=3, progress_interval_s=0.02, worker_nice=0, **settings,
+        upload_timeout_s=3, progress_interval_s=0, worker_nice=0, **settings,
     ).start(timeout=90)
 
 

@@ -153,9 +153,11 @@ def test_a_flyable_plan_uploads_without_force_and_is_verified(
 def test_a_long_plan_is_cancelled_from_the_page_and_keeps_its_best_path(
         page: Page, service: Any, recorder: Recorder) -> None:
     open_scenario(page, service, "paper-60")
-    generations = page.locator("input[data-pointer='/planner/generations']")
-    generations.fill("2000")
-    generations.press("Tab")
+    # the service's caps: 2000 generations of 200 paths, half a minute or more of planning
+    for field, value in (("generations", "2000"), ("population", "200")):
+        box = page.locator(f"input[data-pointer='/planner/{field}']")
+        box.fill(value)
+        box.press("Tab")
     page.click("#plan-button")
     expect(page.locator("#progress-count")).to_have_attribute("data-count", AT_LEAST_3,
                                                                timeout=60_000)
