@@ -10,6 +10,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(__file__))  # for page_helpers
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "api"))  # for api_helpers
 
 import pytest
 from api_helpers import ServiceProcess

@@ -83,9 +83,16 @@ export function toLatLon(x, y, z, geo) {
   return [lat, lon];
 }
 
-/** [lat, lon] on the ground near the origin's altitude -> scenario [x, y] (units). */
+/** [lat, lon] -> scenario [x, y] (units), the inverse of toLatLon at z = 0 (as the library's
+ * geodetic_to_scenario: the ellipsoidal height that point has, found in a few steps). */
 export function fromLatLon(lat, lon, geo) {
-  const [e, n] = geodeticToEnu(lat, lon, geo.alt, geo.lat, geo.lon, geo.alt);
+  let height = geo.alt;
+  let e = 0;
+  let n = 0;
+  for (let i = 0; i < 3; i += 1) {
+    [e, n] = geodeticToEnu(lat, lon, height, geo.lat, geo.lon, geo.alt);
+    [, , height] = enuToGeodetic(e, n, 0, geo.lat, geo.lon, geo.alt);
+  }
   const th = geo.rotation * RAD;
   const xr = e / geo.unit;
   const yr = n / geo.unit;
