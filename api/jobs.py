@@ -184,12 +184,17 @@ class JobManager:
         return record
 
     # -- running --------------------------------------------------------------------------------
+    async def _next_job(self) -> LiveJob:
+        """The next queued job for a free worker (waits for one)."""
+        while True:
+            live = self._live.get(await self._queue.get())
+            if live is not None and live.record.status == "queued":
+                return live
+
     async def _slot_loop(self, slot: WorkerSlot) -> None:
         while True:
-            job_id = await self._queue.get()
-            live = self._live.get(job_id)
-            if live is None or live.record.status != "queued":
-                continue
+            live = await self._next_job()
+            job_id = live.record.id
             token = job_id_var.set(job_id)
             try:
                 await self._run(slot, live)

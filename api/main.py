@@ -13,8 +13,8 @@ from fastapi import Depends, FastAPI
 from starlette.middleware.gzip import GZipMiddleware
 
 from api import docs, errors, openapi
+from api.cluster import manager_class
 from api.deps import require_api_key
-from api.jobs import JobManager
 from api.metrics import ServiceMetrics
 from api.middleware import BodySizeLimit, RequestContext
 from api.routers import health, page, plans, terrain
@@ -59,7 +59,8 @@ def create_app(settings: Settings | None = None, *,
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         await asyncio.to_thread(warm_up)
         store = AsyncStore(open_store(settings.store))
-        manager = JobManager(settings, store, slot_factory=slot_factory, metrics=metrics)
+        manager = manager_class(store.sync)(settings, store, slot_factory=slot_factory,
+                                            metrics=metrics)
         try:
             await manager.start()
         except BaseException:

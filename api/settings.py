@@ -45,7 +45,9 @@ class Settings(BaseSettings):
     # -- jobs -----------------------------------------------------------------------------------
     store: str = Field(
         "sqlite:///gcs-planner-service.sqlite3",
-        description="Job store URL; sqlite:///relative/path or sqlite:////absolute/path.",
+        description="Job store URL; sqlite:///relative/path or sqlite:////absolute/path, or "
+        "postgresql://user:password@host:port/database, which several instances may share "
+        "(docs/deploy.md).",
     )
     workers: int = Field(
         default_factory=_default_workers, ge=1, le=64,
@@ -71,6 +73,10 @@ class Settings(BaseSettings):
     max_attempts: int = Field(
         3, ge=1, description="A job started this many times without finishing is interrupted."
     )
+    lease_s: float = Field(
+        30.0, ge=1.0, description="With a shared store (PostgreSQL): how long an instance's "
+        "claim on a job lasts unless renewed (every third of it). The jobs of an instance that "
+        "is gone are resumed by another at once, those of one that stopped answering after this.")
     plan_function: str = Field(
         "gcs_planner.planners:plan",
         description="module:function the workers call as plan(scenario, progress=, should_stop=).",

@@ -4,7 +4,7 @@
 implementation. Every write is one transaction (SQLite WAL, ``synchronous=FULL``), so a crash at
 any point leaves each record as it was before the write or as it is after it, never in between:
 a job is never ``succeeded`` without its result. :func:`open_store` maps a store URL to an
-implementation; a server database goes there later, behind the same interface.
+implementation: PostgreSQL (api/store_postgres.py), shared by several instances, is the other.
 
 The store is synchronous; :class:`AsyncStore` runs every call on one dedicated thread so that
 neither the event loop nor a disk flush ever waits for the other.
@@ -457,7 +457,8 @@ class SqliteJobStore:
 
 def open_store(url: str) -> JobStore:
     """``sqlite:///relative.db``, ``sqlite:////abs/path.db``, ``sqlite://:memory:`` or a bare
-    path -> a :class:`SqliteJobStore`."""
+    path -> a :class:`SqliteJobStore`; ``postgresql://...`` -> a shared
+    :class:`~api.store_postgres.PostgresJobStore`."""
     if url.startswith("sqlite://"):
         rest = url.removeprefix("sqlite://")
         if rest == ":memory:" or rest == "/:memory:":
@@ -466,8 +467,13 @@ def open_store(url: str) -> JobStore:
         if not path:
             raise StoreError(f"store URL {url!r} names no file")
         return SqliteJobStore(path)
+    if url.startswith(("postgresql://", "postgres://")):
+        from api.store_postgres import PostgresJobStore
+
+        return PostgresJobStore(url)
     if "://" in url:
-        raise StoreError(f"unsupported job store {url!r}: only sqlite:// is built in")
+        raise StoreError(f"unsupported job store {url.split('://')[0]}://...: sqlite:// and "
+                         "postgresql:// are built in")
     return SqliteJobStore(url)
 
 

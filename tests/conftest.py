@@ -4,9 +4,11 @@ directory (``cd /tmp && python -m pytest /path/to/repo/tests``)."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from postgres_server import MISSING, PostgresServer, find_pg_ctl
 from repo_paths import REPO_ROOT
 
 
@@ -21,3 +23,15 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 def repo_root() -> Path:
     """The repository's root directory."""
     return REPO_ROOT
+
+
+@pytest.fixture(scope="session")
+def postgres_server() -> Iterator[PostgresServer]:
+    """One private PostgreSQL server for the session (tests/postgres_server.py); each store a
+    test needs is a database of its own on it."""
+    pg_ctl = find_pg_ctl()
+    if pg_ctl is None:
+        pytest.skip(MISSING)
+    server = PostgresServer(pg_ctl).start()
+    yield server
+    server.stop()

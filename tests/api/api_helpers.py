@@ -69,7 +69,7 @@ def service_env(**settings: Any) -> dict[str, str]:
 class ServiceProcess:
     """``gcs-planner serve`` (as ``python -m api``) in a subprocess on 127.0.0.1, a free port."""
 
-    def __init__(self, store: Path, *, log: Path, args: tuple[str, ...] = (),
+    def __init__(self, store: Path | str, *, log: Path, args: tuple[str, ...] = (),
                  **settings: Any) -> None:
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"

@@ -7,7 +7,7 @@ import contextlib
 import os
 import signal
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -17,13 +17,40 @@ import pytest
 from api_helpers import ServiceProcess
 
 
+@pytest.fixture(scope="session", params=["sqlite", "postgresql"])
+def store_kind(request: pytest.FixtureRequest) -> str:
+    """Every test of the service that keeps jobs runs on both stores."""
+    return str(request.param)
+
+
+@pytest.fixture(scope="session")
+def new_store_url(store_kind: str, request: pytest.FixtureRequest,
+                  tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], str]:
+    """``new_store_url(name)``: the URL of a new, empty store of the session's kind (a SQLite
+    file, or a database of its own on the session's PostgreSQL server)."""
+    if store_kind == "postgresql":
+        server = request.getfixturevalue("postgres_server")
+        return lambda name: str(server.new_database(name))
+    return lambda name: f"sqlite:///{tmp_path_factory.mktemp(name) / 'jobs.sqlite3'}"
+
+
 @pytest.fixture
-def service_factory(tmp_path: Path) -> Iterator[Any]:
+def job_store(new_store_url: Callable[[str], str]) -> Iterator[Any]:
+    """A new, empty store of the session's kind."""
+    from api.store import open_store
+
+    store = open_store(new_store_url("store"))
+    yield store
+    store.close()
+
+
+@pytest.fixture
+def service_factory(tmp_path: Path, new_store_url: Callable[[str], str]) -> Iterator[Any]:
     started: list[ServiceProcess] = []
 
-    def make(store: Path | None = None, *, args: tuple[str, ...] = (),
+    def make(store: Path | str | None = None, *, args: tuple[str, ...] = (),
              **settings: Any) -> ServiceProcess:
-        service = ServiceProcess(store or tmp_path / "jobs.sqlite3",
+        service = ServiceProcess(store or new_store_url("service"),
                                  log=tmp_path / f"service-{len(started)}.log", args=args,
                                  **settings)
         started.append(service)

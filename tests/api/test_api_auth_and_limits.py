@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
@@ -15,9 +15,8 @@ KEY = "s3cret-key"
 
 
 @pytest.fixture(scope="module")
-def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
-    store = tmp_path_factory.mktemp("auth") / "jobs.sqlite3"
-    settings = Settings(store=f"sqlite:///{store}", workers=1, api_key=KEY, max_threats=10,
+def client(new_store_url: Callable[[str], str]) -> Iterator[Any]:
+    settings = Settings(store=new_store_url("auth"), workers=1, api_key=KEY, max_threats=10,
                         plan_function="api_fakes:fake_plan", worker_nice=0)
     with TestClient(create_app(settings)) as test_client:
         yield test_client

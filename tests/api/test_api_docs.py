@@ -5,7 +5,7 @@ examples)."""
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 from urllib.parse import urljoin
 
@@ -17,9 +17,8 @@ from api.settings import Settings
 
 
 @pytest.fixture(scope="module")
-def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
-    store = tmp_path_factory.mktemp("docs") / "jobs.sqlite3"
-    settings = Settings(store=f"sqlite:///{store}", workers=1,
+def client(new_store_url: Callable[[str], str]) -> Iterator[Any]:
+    settings = Settings(store=new_store_url("docs"), workers=1,
                         plan_function="api_fakes:fake_plan", worker_nice=0,
                         max_waypoints=40)
     with TestClient(create_app(settings)) as test_client:

@@ -8,8 +8,7 @@ import gzip
 import json
 import logging
 import time
-from collections.abc import Iterator
-from pathlib import Path
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
@@ -23,10 +22,9 @@ PROBLEM = "application/problem+json"
 
 
 @pytest.fixture(scope="module")
-def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
-    store = tmp_path_factory.mktemp("http") / "jobs.sqlite3"
+def client(new_store_url: Callable[[str], str]) -> Iterator[Any]:
     settings = Settings(
-        store=f"sqlite:///{store}", workers=1, max_queue=4, plan_function="api_fakes:fake_plan",
+        store=new_store_url("http"), workers=1, max_queue=4, plan_function="api_fakes:fake_plan",
         cancel_grace_s=0.4, progress_interval_s=0.0, max_generations=500, worker_nice=0,
         retention_days=30,
     )
@@ -288,10 +286,10 @@ def test_log_lines_are_json_with_the_request_and_job_ids() -> None:
         "r1", "j1", "succeeded", 1.5)
 
 
-def test_the_store_keeps_idempotency_keys_apart_per_scope(tmp_path: Path) -> None:
-    from api.store import IdempotencyRecord, SqliteJobStore
+def test_the_store_keeps_idempotency_keys_apart_per_scope(job_store: Any) -> None:
+    from api.store import IdempotencyRecord
 
-    store = SqliteJobStore(tmp_path / "keys.sqlite3")
+    store = job_store
     assert store.claim_key(IdempotencyRecord("plan", "k", "f1", 10.0), expires_before=0) is None
     assert store.claim_key(IdempotencyRecord("upload:j", "k", "f2", 10.0),
                            expires_before=0) is None
@@ -300,7 +298,6 @@ def test_the_store_keeps_idempotency_keys_apart_per_scope(tmp_path: Path) -> Non
     # an expired key is forgotten
     assert store.claim_key(IdempotencyRecord("plan", "k", "f4", 99.0),
                            expires_before=50.0) is None
-    store.close()
 
 
 

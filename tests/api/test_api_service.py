@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -15,10 +15,9 @@ from api.settings import Settings
 
 
 @pytest.fixture(scope="module")
-def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
-    store = tmp_path_factory.mktemp("service") / "jobs.sqlite3"
+def client(new_store_url: Callable[[str], str]) -> Iterator[Any]:
     settings = Settings(
-        store=f"sqlite:///{store}", workers=1, max_queue=2, plan_function="api_fakes:fake_plan",
+        store=new_store_url("service"), workers=1, max_queue=2, plan_function="api_fakes:fake_plan",
         cancel_grace_s=0.4, progress_interval_s=0.0, max_generations=500, worker_nice=0,
         max_body_bytes=50_000,
     )
@@ -283,7 +282,16 @@ def test_the_openapi_document_describes_every_endpoint(client: Any) -> None:
     assert client.get("/docs").status_code == 200
 
 
-def test_the_store_path_holds_the_jobs(client: Any, tmp_path: Path) -> None:
+def test_the_store_url_holds_the_jobs(client: Any) -> None:
+    from api.store import open_store
+
     settings = client.app.state.settings
-    assert settings.store.startswith("sqlite:///")
-    assert Path(settings.store.removeprefix("sqlite:///")).exists()
+    if settings.store.startswith("sqlite:///"):
+        assert Path(settings.store.removeprefix("sqlite:///")).exists()
+    listed = client.get("/plans").json()["total"]
+    assert listed > 0
+    again = open_store(settings.store)  # what another process opening the URL finds
+    try:
+        assert again.count_jobs() == listed
+    finally:
+        again.close()

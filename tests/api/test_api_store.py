@@ -1,4 +1,5 @@
-"""The SQLite job store: round trips, atomic updates, and a write killed half-way."""
+"""The job stores: round trips and atomic updates (on both stores), a SQLite write killed
+half-way, schema versions, store URLs."""
 
 from __future__ import annotations
 
@@ -10,7 +11,14 @@ from pathlib import Path
 
 import pytest
 
-from api.store import JobRecord, SqliteJobStore, StoreError, UploadRecord, open_store
+from api.store import (
+    JobRecord,
+    JobStore,
+    SqliteJobStore,
+    StoreError,
+    UploadRecord,
+    open_store,
+)
 from api.uploads import endpoint_allowed
 
 
@@ -19,8 +27,8 @@ def _job(job_id: str, created: float, status: str = "queued") -> JobRecord:
                      scenario_name=job_id)
 
 
-def test_a_job_reads_back_as_it_was_written(tmp_path: Path) -> None:
-    store = SqliteJobStore(tmp_path / "jobs.db")
+def test_a_job_reads_back_as_it_was_written(job_store: JobStore) -> None:
+    store = job_store
     store.add_job(_job("a", 1.0))
     record = store.get_job("a")
     assert record is not None
@@ -29,8 +37,8 @@ def test_a_job_reads_back_as_it_was_written(tmp_path: Path) -> None:
     assert store.get_job("nope") is None
 
 
-def test_an_update_sets_status_and_result_together(tmp_path: Path) -> None:
-    store = SqliteJobStore(tmp_path / "jobs.db")
+def test_an_update_sets_status_and_result_together(job_store: JobStore) -> None:
+    store = job_store
     store.add_job(_job("a", 1.0))
     after = store.update_job("a", status="succeeded", result={"version": 1}, finished_at=2.0)
     assert after is not None and after.status == "succeeded" and after.result == {"version": 1}
@@ -39,8 +47,8 @@ def test_an_update_sets_status_and_result_together(tmp_path: Path) -> None:
         store.update_job("a", id="b")
 
 
-def test_a_result_with_nan_is_refused_and_leaves_the_job_unchanged(tmp_path: Path) -> None:
-    store = SqliteJobStore(tmp_path / "jobs.db")
+def test_a_result_with_nan_is_refused_and_leaves_the_job_unchanged(job_store: JobStore) -> None:
+    store = job_store
     store.add_job(_job("a", 1.0))
     with pytest.raises(ValueError):
         store.update_job("a", status="succeeded", result={"x": float("nan")})
@@ -48,8 +56,9 @@ def test_a_result_with_nan_is_refused_and_leaves_the_job_unchanged(tmp_path: Pat
     assert record is not None and record.status == "queued"
 
 
-def test_listing_is_newest_first_without_documents_and_counts_by_status(tmp_path: Path) -> None:
-    store = SqliteJobStore(tmp_path / "jobs.db")
+def test_listing_is_newest_first_without_documents_and_counts_by_status(
+        job_store: JobStore) -> None:
+    store = job_store
     for k in range(5):
         store.add_job(_job(f"j{k}", float(k), "succeeded" if k % 2 else "queued"))
     store.update_job("j1", result={"big": "document"})
@@ -62,8 +71,8 @@ def test_listing_is_newest_first_without_documents_and_counts_by_status(tmp_path
     assert [job.id for job in store.unfinished_jobs()] == ["j0", "j2", "j4"]
 
 
-def test_upload_outcomes_are_kept_per_job(tmp_path: Path) -> None:
-    store = SqliteJobStore(tmp_path / "jobs.db")
+def test_upload_outcomes_are_kept_per_job(job_store: JobStore) -> None:
+    store = job_store
     store.add_job(_job("a", 1.0, "succeeded"))
     store.add_upload(UploadRecord(id="u1", job_id="a", created_at=3.0,
                                   endpoint="udpout:127.0.0.1:14550", verify=True,
@@ -110,8 +119,8 @@ def test_store_urls_name_sqlite_files_and_nothing_else(tmp_path: Path) -> None:
     assert isinstance(open_store(f"sqlite:///{tmp_path}/a.db"), SqliteJobStore)
     assert isinstance(open_store("sqlite://:memory:"), SqliteJobStore)
     assert isinstance(open_store(str(tmp_path / "b.db")), SqliteJobStore)
-    with pytest.raises(StoreError, match="only sqlite"):
-        open_store("postgresql://db/jobs")
+    with pytest.raises(StoreError, match="sqlite:// and postgresql:// are built in"):
+        open_store("mysql://db/jobs")
 
 
 @pytest.mark.parametrize("endpoint,allow,allowed", [

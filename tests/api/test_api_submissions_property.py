@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
@@ -118,10 +118,9 @@ def scenarios(draw: st.DrawFn) -> dict[str, Any]:
 
 
 @pytest.fixture(scope="module")
-def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
-    store = tmp_path_factory.mktemp("property") / "jobs.sqlite3"
+def client(new_store_url: Callable[[str], str]) -> Iterator[Any]:
     service = Settings(
-        store=f"sqlite:///{store}", workers=2, max_queue=8, worker_nice=0,
+        store=new_store_url("property"), workers=2, max_queue=8, worker_nice=0,
         max_waypoints=9, max_population=9, max_generations=5, max_dividing_points=6,
         max_time_budget_s=5.0, max_threats=3, max_vias=1,
     )

@@ -6,7 +6,7 @@ the loopback mock autopilot."""
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
@@ -38,9 +38,8 @@ WALLED = {"missiles": [{"at": [9.0, 5.0], "radius": 0.5, "shape": "cylinder"}]}
 
 
 @pytest.fixture(scope="module")
-def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
-    store = tmp_path_factory.mktemp("refusal") / "jobs.sqlite3"
-    settings = Settings(store=f"sqlite:///{store}", workers=1, worker_nice=0,
+def client(new_store_url: Callable[[str], str]) -> Iterator[Any]:
+    settings = Settings(store=new_store_url("refusal"), workers=1, worker_nice=0,
                         progress_interval_s=0.0, upload_timeout_s=1.0)
     with TestClient(create_app(settings), raise_server_exceptions=False) as test_client:
         yield test_client
