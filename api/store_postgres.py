@@ -61,7 +61,10 @@ _JOB_COLUMNS = (
 _JSON_COLUMNS = {"scenario", "progress", "result"}
 _UPDATABLE = {"status", "started_at", "finished_at", "attempts", "progress", "result", "error"}
 _SUMMARY = ("id, status, created_at, updated_at, started_at, finished_at, attempts, "
-            "scenario_name, progress, error, (result IS NOT NULL) AS has_result")
+            "scenario_name, progress, error, (result IS NOT NULL) AS has_result, "
+            "(result ->> 'flyable')::boolean AS flyable, "
+            "result -> 'unflyable_reasons' ->> 0 AS unflyable_reason")
+_SUMMARY_ONLY = ("has_result", "flyable", "unflyable_reason")
 _ACTIVE = "status IN ('" + "', '".join(ACTIVE_STATES) + "')"
 
 
@@ -106,7 +109,7 @@ def _dump(value: Any) -> str | None:
 
 
 def _job(row: dict[str, Any]) -> JobRecord:
-    values = {key: row[key] for key in row if key in _JOB_COLUMNS or key == "has_result"}
+    values = {key: row[key] for key in row if key in _JOB_COLUMNS or key in _SUMMARY_ONLY}
     if "result" in values:
         values["has_result"] = values["result"] is not None
     if values.get("scenario") is None:
