@@ -9,7 +9,7 @@ import io
 import json
 import re
 import tomllib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -25,9 +25,8 @@ from gcs_planner.terrain import terrain_from_spec
 
 
 @pytest.fixture(scope="module")
-def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
-    store = tmp_path_factory.mktemp("page") / "jobs.sqlite3"
-    settings = Settings(store=f"sqlite:///{store}", workers=1, worker_nice=0,
+def client(new_store_url: Callable[[str], str]) -> Iterator[Any]:
+    settings = Settings(store=new_store_url("page"), workers=1, worker_nice=0,
                         plan_function="api_fakes:fake_plan", progress_interval_s=0.0)
     with TestClient(create_app(settings)) as test_client:
         yield test_client
