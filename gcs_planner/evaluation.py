@@ -9,6 +9,7 @@ constraint violation counts g1..g4. Every choice the paper leaves open is made a
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Any
@@ -264,6 +265,8 @@ class Problem:
     def packed(self) -> tuple[Any, Any, Any] | None:
         """This problem as the compiled kernels read it (gcs_planner.kernels.pack); None: the
         numpy functions evaluate it."""
+        if not kernels_enabled():
+            return None
         from gcs_planner import kernels
 
         return kernels.pack(self)
@@ -336,6 +339,17 @@ class Problem:
         x, y = points[..., 0], points[..., 1]
         out: BoolArray = (x < b[0, 0]) | (x > b[0, 1]) | (y < b[1, 0]) | (y > b[1, 1])
         return out
+
+
+def kernels_enabled() -> bool:
+    """Whether the compiled kernels (gcs_planner.kernels) are on: not when the environment says
+    ``GCS_PLANNER_KERNELS=numpy`` (decided without importing numba) or ``kernels.ENABLED`` is
+    false."""
+    if os.environ.get("GCS_PLANNER_KERNELS", "numba").lower() == "numpy":
+        return False
+    from gcs_planner import kernels
+
+    return kernels.ENABLED
 
 
 def _resolve_points(points: list[list[float]], terrain: Terrain) -> FloatArray:
@@ -567,10 +581,10 @@ def select_final(metrics: FloatArray, prefs: Preferences | None = None) -> int:
     with f2 = 0 by least f1, else those with f2 / min f2 < V by least f1; with no feasible path,
     fewest violations, then least f2, then least f1. Compiled (kernels.select_index) unless
     the kernels are off; :func:`select_final_numpy` is the reference."""
+    if not kernels_enabled():
+        return select_final_numpy(metrics, prefs)
     from gcs_planner import kernels
 
-    if not kernels.ENABLED:
-        return select_final_numpy(metrics, prefs)
     rows = np.require(metrics, dtype=np.float64, requirements=["C", "W"])
     limits = _NO_PREFERENCES if prefs is None else prefs.as_array
     return int(kernels.select_index(rows, limits, prefs is not None, SELECTION_V))

@@ -41,6 +41,7 @@ from gcs_planner.evaluation import (
     N_CRITERIA,
     Problem,
     evaluate_paths,
+    kernels_enabled,
     waypoint_dominates,
 )
 from gcs_planner.planners.base import Population
@@ -143,9 +144,9 @@ def dominance_matrix(metrics: FloatArray) -> NDArray[np.bool_]:
 def dominance_counts(metrics: FloatArray) -> IntArray:
     """How many paths of ``metrics`` (P, 8) dominate each one (priority levels of §III.B);
     compiled (kernels.dominance_counts) unless the kernels are off."""
-    from gcs_planner import kernels
+    if kernels_enabled():
+        from gcs_planner import kernels
 
-    if kernels.ENABLED:
         fast: IntArray = kernels.dominance_counts(
             np.require(metrics, dtype=np.float64, requirements=["C", "W"]))
         return fast

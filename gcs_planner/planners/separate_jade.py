@@ -332,11 +332,14 @@ def warm_up() -> tuple[float, str]:
     install; a plan does it on first use otherwise."""
     import time
 
-    from gcs_planner import kernels
-    from gcs_planner.evaluation import evaluate_paths
+    from gcs_planner.evaluation import evaluate_paths, kernels_enabled
     from gcs_planner.scenario import Scenario
 
     t0 = time.perf_counter()
+    if not kernels_enabled():
+        return time.perf_counter() - t0, ""
+    from gcs_planner import kernels
+
     problem = Problem.from_scenario(Scenario.from_dict({
         "bounds": {"x": [0, 4], "y": [0, 4]}, "terrain": {"kind": "flat", "height": 0.0},
         "start": [0.5, 0.5], "goal": [3.5, 3.5], "missiles": [{"at": [2.0, 2.0]}],
