@@ -188,3 +188,31 @@ def test_chromium_runs_with_the_flags_that_keep_it_off_the_network() -> None:
     for flag in ("--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-sandbox"):
         assert flag in CHROMIUM_ARGS
+
+
+def test_a_service_with_an_api_key_asks_for_it_once_and_the_page_then_works(
+        browser: Browser, tmp_path: Path) -> None:
+    service = start_service(tmp_path, api_key="sesame")
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    recorder = Recorder(service.url)
+    page = context.new_page()
+    recorder.attach(page)
+    try:
+        page.goto(f"{service.url}/#scenario=paper-7")
+        dialog = page.locator("#key-dialog")
+        expect(dialog).to_be_visible()
+        expect(page.locator("#key-input")).to_be_focused()
+        page.fill("#key-input", "sesame")
+        page.keyboard.press("Enter")
+        page.locator("#map[data-terrain]").wait_for()
+        expect(page.locator("path.zone-ball")).to_have_count(7)
+        expect(dialog).to_be_hidden()
+        # the key goes with every later call, the event stream's too
+        page.click("#plan-button")
+        expect(page.locator("body")).to_have_attribute("data-job", "done-succeeded",
+                                                       timeout=90_000)
+        recorder.check(expected_statuses=(401,))
+        assert sum(1 for status, _ in recorder.failed if status == 401) == 1
+    finally:
+        context.close()
+        stop_service(service)

@@ -214,3 +214,41 @@ def test_every_request_of_the_page_goes_to_the_service(
     policy = answer.headers["content-security-policy"]
     assert "connect-src 'self'" in policy and "script-src 'self'" in policy
     recorder.check()
+
+
+def test_an_upload_answered_as_an_operation_is_followed_to_its_outcome(
+        page: Page, service: Any, recorder: Recorder) -> None:
+    # an upload the service runs as an operation (202, then its status): the page follows it
+    # until it ends; the service's answers are stood in for here by Playwright's routing
+    open_scenario(page, service, "example")
+    plan_to_the_end(page)
+    job = job_id(page)
+    status_url = f"{service.url}/plan/{job}/uploads/op-1"
+    polls: list[str] = []
+
+    def accept(route: Any) -> None:
+        route.fulfill(status=202, content_type="application/json",
+                      headers={"Location": f"/plan/{job}/uploads/op-1"},
+                      body=json.dumps({"id": "op-1", "status": "running", "step": "count"}))
+
+    def status(route: Any) -> None:
+        polls.append(route.request.url)
+        running = {"id": "op-1", "status": "running", "step": "items",
+                   "progress": {"done": len(polls), "total": 12}}
+        done = {"id": "op-1", "job_id": job, "status": "succeeded", "ack": "MAV_MISSION_ACCEPTED",
+                "verified": True, "items": 12, "partial": False, "forced": False,
+                "endpoint": "udpout:127.0.0.1:9", "elapsed_s": 0.5}
+        route.fulfill(status=200, content_type="application/json",
+                      body=json.dumps(done if len(polls) >= 3 else running))
+
+    page.route(f"{service.url}/plan/{job}/upload", accept)
+    page.route(status_url, status)
+    page.click("#tab-mission")
+    page.fill("#upload-endpoint", "udpout:127.0.0.1:9")
+    page.click("#upload-button")
+    outcome = page.locator("#upload-result")
+    expect(outcome).to_have_attribute("data-status", "succeeded", timeout=30_000)
+    expect(outcome.locator(".upload-headline")).to_have_text(
+        "Uploaded: MAV_MISSION_ACCEPTED, 12 items, verified")
+    assert len(polls) == 3
+    recorder.check()

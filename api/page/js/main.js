@@ -107,11 +107,20 @@ class App {
     const dialog = $("#key-dialog");
     const input = $("#key-input");
     input.value = "";
-    return new Promise((resolve) => {
-      dialog.addEventListener("close", () => resolve(dialog.returnValue === "ok" ? input.value : null),
-                              { once: true });
+    if (!this.keyWired) {
+      $("#key-cancel").addEventListener("click", () => dialog.close("cancel"));
+      this.keyWired = true;
+    }
+    if (this.keyAsked) return this.keyAsked; // one dialog for every call that needs the key
+    this.keyAsked = new Promise((resolve) => {
+      dialog.addEventListener("close", () => {
+        this.keyAsked = null;
+        resolve(dialog.returnValue === "ok" && input.value ? input.value : null);
+      }, { once: true });
+      dialog.returnValue = "";
       dialog.showModal();
     });
+    return this.keyAsked;
   }
 
   async route() {

@@ -77,7 +77,9 @@ export function verificationMarks(result) {
 // -- mission ---------------------------------------------------------------------------------------
 const FORMAT_LABELS = { items: "MAVLink items (JSON)", qgc: "QGroundControl .plan", wpl: "QGC WPL 110 (Mission Planner)",
                         geojson: "GeoJSON", kml: "KML" };
-const FINAL_UPLOAD = new Set(["succeeded", "failed", "cancelled", "refused"]);
+const FINAL_UPLOAD = new Set(["succeeded", "failed", "cancelled", "refused", "done", "error",
+                              "completed", "interrupted"]);
+const uploadDone = (u) => FINAL_UPLOAD.has(u.status) || Boolean(u.finished_at);
 
 export class MissionPanel {
   constructor(root, api, { formats, defaultEndpoint }) {
@@ -190,7 +192,7 @@ export class MissionPanel {
       (data.id ? `/plan/${this.job.id}/uploads/${data.id}` : null);
     let current = data.upload || data;
     const deadline = Date.now() + 180000;
-    while (url && !FINAL_UPLOAD.has(current.status) && Date.now() < deadline) {
+    while (url && !uploadDone(current) && Date.now() < deadline) {
       this.showOutcome(current, `Uploading: ${current.step || current.status || "running"}` +
         (current.progress && current.progress.total ? ` (${current.progress.done}/${current.progress.total})` : ""));
       await new Promise((resolve) => setTimeout(resolve, 300));
