@@ -231,7 +231,7 @@ async def import_scenario(request: Request, settings: SettingsDep) -> ImportedSc
     kind = check_media_type(request.headers.get("content-type"),
                             (GEOJSON_MEDIA_TYPE, JSON_MEDIA_TYPE))
     data = await asyncio.to_thread(parse_json, await request.body())
-    files = getattr(settings, "terrain_files", None)
+    files = settings.terrain_files
 
     def convert() -> ImportedScenario:
         from gcs_planner.imports.geojson import import_geojson

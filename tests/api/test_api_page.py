@@ -344,3 +344,19 @@ def test_a_geojson_file_becomes_a_scenario_without_being_planned(client: Any) ->
     bad = post_json(client, "/scenario/import", {"type": "Feature"}, "application/geo+json")
     assert bad.status_code == 422 and bad.json()["errors"][0]["pointer"] == "#/type"
     assert post_json(client, "/scenario/import", doc, "text/plain").status_code == 415
+
+
+def test_a_dem_terrain_is_drawn_from_the_terrain_directory_alone(tmp_path: Path) -> None:
+    doc = json.loads((ROOT / "scenarios" / "dem-valley.json").read_text())
+    for directory, status in ((None, 403), (ROOT / "scenarios", 200)):
+        settings = Settings(store=f"sqlite:///{tmp_path / 'jobs.sqlite3'}", workers=1,
+                            plan_function="api_fakes:fake_plan", terrain_dir=directory)
+        with TestClient(create_app(settings)) as client:
+            answer = post_json(client, "/scenario/terrain", doc)
+        assert answer.status_code == status, answer.text
+    image = answer.json()
+    geo = doc["geo"]
+    low, high = image["height_range"]
+    assert image["height_range_m"] == pytest.approx(
+        [geo["origin"]["alt_amsl_m"] + v * geo["vertical_unit_m"] for v in (low, high)])
+    assert png_pixels(image).shape[:2] == (512, 512)
