@@ -194,7 +194,11 @@ def test_the_jobs_list_shows_status_and_flyable_and_opens_a_job(
     expect(rows).to_have_count(len(listed))
     row = page.locator(f"#jobs-table tr[data-job='{job}']")
     expect(row.locator(".state")).to_have_text("succeeded")
-    expect(row.locator("td.flyable")).to_have_text("yes" if done["result"]["flyable"] else "no")
+    summary = next(j for j in listed if j["id"] == job)
+    assert summary["flyable"] == done["result"]["flyable"]
+    expect(row.locator("td.flyable")).to_have_text("yes" if summary["flyable"] else "no")
+    if summary["unflyable_reason"]:
+        expect(row.locator("td.flyable")).to_have_attribute("title", summary["unflyable_reason"])
     row.get_by_role("button", name=re.compile("^Open job")).click()
     expect(page.locator("body")).to_have_attribute("data-job", "done-succeeded")
     assert job_id(page) == job

@@ -287,6 +287,7 @@ export class JobsPanel {
     this.count.textContent = `${data.total} job${data.total === 1 ? "" : "s"}, newest first`;
     const rows = data.jobs.map((job) => {
       const flyable = h("td", { class: "flyable", text: job.has_result ? "…" : "–" });
+      if ("flyable" in job) this.showFlyable(flyable, job.flyable, job.unflyable_reason);
       const progress = job.progress ? `${job.progress.generation}/${job.progress.generations}` : "–";
       const row = h("tr", { dataset: { job: job.id, status: job.status } },
         h("td", { text: when(job.created_at) }), h("td", { text: job.scenario }),
@@ -294,7 +295,7 @@ export class JobsPanel {
         h("td", { text: progress }), flyable,
         h("td", {}, h("button", { type: "button", class: "small", text: "Open", "aria-label": `Open job ${job.id.slice(0, 8)} (${job.scenario})`,
                                   onclick: () => this.onOpen(job.id) })));
-      if (job.has_result) this.fillFlyable(job, flyable);
+      if (job.has_result && !("flyable" in job)) this.fillFlyable(job, flyable);
       return row;
     });
     this.table.replaceChildren(h("table", { class: "jobs", id: "jobs-table" },
@@ -302,7 +303,8 @@ export class JobsPanel {
       h("tbody", {}, rows)));
   }
 
-  /** GET /plans carries no result: a finished job's flyable comes from the job itself (once). */
+  /** A service whose job list does not say flyable: a finished job's comes from the job itself
+   * (once). */
   async fillFlyable(job, cell) {
     const final = !["queued", "running"].includes(job.status);
     let value = final ? this.flyable.get(job.id) : undefined;
@@ -313,7 +315,12 @@ export class JobsPanel {
         if (final) this.flyable.set(job.id, value);
       } catch { value = null; }
     }
+    this.showFlyable(cell, value, null);
+  }
+
+  showFlyable(cell, value, reason) {
     cell.textContent = value === true ? "yes" : value === false ? "no" : "–";
     cell.className = `flyable ${value === true ? "ok" : value === false ? "bad" : ""}`;
+    if (reason) cell.title = reason;
   }
 }
