@@ -92,7 +92,7 @@ export class ScenarioForm {
       this.zones("radars", "Radars"),
       this.section("limits", "Limits and clearance", [
         this.num(["limits", "max_turn_deg"], "Largest turn", "deg", 60),
-        this.pair(["limits", "slope"], "Slope limits", "alpha (down)", "beta (up)", "dz / horizontal", [-1, 1]),
+        this.pair(["limits", "slope"], "Slope limits", "alpha", "beta", "dz/dh", [-1, 1]),
         this.num(["limits", "clearance", "terrain"], "Terrain clearance", "units", 0.1, this.metresHint("vertical")),
         this.num(["limits", "clearance", "zones"], "Kill-zone clearance", "units", 0.05, this.metresHint("unit")),
       ]),
@@ -195,7 +195,7 @@ export class ScenarioForm {
       const id = nextId("p");
       const shown = value[i] === undefined ? "" : String(value[i]);
       const input = h("input", { id, type: "text", inputmode: "decimal", value: shown, class: "short",
-                                 placeholder: i === 2 ? "on terrain" : "", autocomplete: "off",
+                                 placeholder: i === 2 ? "terrain" : "", autocomplete: "off",
                                  dataset: { pointer: pointer([...path, i]) } });
       input.addEventListener("change", () => {
         const point = [...(getAt(this.doc, path) || [])];
@@ -270,9 +270,10 @@ export class ScenarioForm {
       const at = zone.at || [];
       [0, 1, 2].forEach((k) => {
         const id = nextId("z");
-        const input = h("input", { id, type: "text", inputmode: "decimal", class: "tiny",
+        const input = h("input", { id, type: "text", inputmode: "decimal", class: k === 2 ? "tinier" : "tiny",
                                    value: at[k] === undefined ? "" : String(at[k]),
-                                   placeholder: k === 2 ? "terrain" : "",
+                                   placeholder: k === 2 ? "gnd" : "",
+                                   title: k === 2 ? "blank: on the terrain" : null,
                                    "aria-label": `${kind}.${i} ${["x", "y", "z"][k]}`,
                                    dataset: { pointer: pointer([...base, "at", k]) } });
         input.addEventListener("change", () => {
@@ -289,7 +290,7 @@ export class ScenarioForm {
       const numbers = radar ? [["radius", 0.75], ["intensity", 0.25]] : [["radius", 0.25]];
       for (const [name, fallback] of numbers) {
         const input = this.input([...base, name], { value: zone[name], placeholder: String(fallback),
-                                                   inputmode: "decimal", width: "tiny" });
+                                                   inputmode: "decimal", width: "tinier" });
         input.setAttribute("aria-label", `${kind}.${i} ${name}`);
         tr.append(h("td", {}, input));
       }
@@ -300,8 +301,8 @@ export class ScenarioForm {
         this.onChange([...base, "shape"]);
       });
       tr.append(h("td", {}, shape));
-      tr.append(h("td", {}, h("button", { type: "button", class: "small", text: "Remove",
-                                          "aria-label": `Remove ${kind}.${i}`,
+      tr.append(h("td", {}, h("button", { type: "button", class: "small", text: "✕",
+                                          "aria-label": `Remove ${kind}.${i}`, title: `Remove ${kind}.${i}`,
                                           onclick: () => this.removeFrom(base) })));
       tbody.append(tr);
     });
