@@ -44,7 +44,7 @@ def register(subparsers: Any) -> None:
                         help="upload even when the vehicle's home is far from the planned start")
     upload.add_argument("--timeout-s", type=float, default=None, metavar="S",
                         help="first resend timeout, before the round trip is measured "
-                             "(default 1; then it follows the round trip)")
+                             "(default 0.5; then it follows the round trip)")
     upload.add_argument("--stall-timeout-s", type=float, default=None, metavar="S",
                         help="give up when the vehicle makes no progress this long (default 10)")
     upload.add_argument("--deadline-s", type=float, default=None, metavar="S",

@@ -229,7 +229,8 @@ class MissionClient:
                     f"no autopilot heartbeat on {self.endpoint} within {timeout_s:g} s: is the "
                     "vehicle (or mock) running and is the endpoint right?")
             if now >= next_beat:
-                self.link.send(gcs_heartbeat())
+                for _ in range(self.rtt.copies()):
+                    self.link.send(gcs_heartbeat())
                 next_beat = now + beat_every
             msg = self.link.recv(min(deadline, next_beat) - now)
             if msg is None or msg.get_type() != "HEARTBEAT":
@@ -261,54 +262,60 @@ class MissionClient:
         for with MAV_CMD_REQUEST_MESSAGE; None if it reports neither (no GPS fix yet).
 
         A vehicle without a home still acks the request (ArduPilot), so the wait ends after
-        :data:`HOME_ROUNDS` rounds of asking (one for an autopilot other than ArduPilot and PX4,
-        which may not answer at all), each a resend timeout long or, once acked, a round trip,
-        or after ``timeout_s`` (default: the stall timeout). The round trip of each acked
-        request is a sample for the resend timer."""
+        :data:`HOME_EMPTY_ROUNDS` rounds acked without the message, after :data:`HOME_ROUNDS`
+        rounds of asking (one for an autopilot other than ArduPilot and PX4, which may not
+        answer at all), each a resend timeout long or, once acked, a round trip, or after
+        ``timeout_s`` (default: the stall timeout). The round trip of the first round's answer
+        is a sample for the resend timer."""
         target = self._target()
         start = self.clock.now()
         deadline = start + (self.settings.stall_timeout_s if timeout_s is None else timeout_s)
         rounds_allowed = HOME_ROUNDS if self.flavour in WINDOWS else 1
         position: GeoPoint | None = None
-        rounds = 0
+        rounds = empty_rounds = 0
         asked_at, next_ask, acked = 0.0, start, False
         while True:
             now = self.clock.now()
             if now >= next_ask:
-                if rounds >= rounds_allowed or now >= deadline:
+                empty_rounds += acked
+                if (empty_rounds >= HOME_EMPTY_ROUNDS or rounds >= rounds_allowed
+                        or now >= deadline):
                     return position if position_fallback else None
                 rounds += 1
-                for message_id in (HOME_POSITION_ID, GLOBAL_POSITION_INT_ID):
-                    self.link.send(request_message_command(target.system, target.component,
-                                                           message_id))
+                for _ in range(self.rtt.copies()):
+                    for message_id in (HOME_POSITION_ID, GLOBAL_POSITION_INT_ID):
+                        self.link.send(request_message_command(target.system,
+                                                               target.component, message_id))
                 asked_at, acked = now, False
                 next_ask = now + self.rtt.timeout()
             msg = self.link.recv(max(0.0, min(deadline, next_ask) - now))
             if msg is None or msg.get_srcSystem() != target.system:
                 continue
             kind = msg.get_type()
-            if kind == "HOME_POSITION" and (msg.latitude or msg.longitude):
+            answer = kind in ("HOME_POSITION", "GLOBAL_POSITION_INT") or (
+                kind == "COMMAND_ACK" and int(msg.command) == int(mavlink.MAV_CMD_REQUEST_MESSAGE))
+            if answer and not acked:
+                acked = True
+                round_trip = self.clock.now() - asked_at
+                if rounds == 1:   # an answer to a request sent once (Karn)
+                    self.rtt.sample(round_trip)
                 self.rtt.answered()
+                # the message follows the ack at once; allow it one more round trip
+                next_ask = min(next_ask, self.clock.now() + max(0.02, 2 * round_trip))
+            if kind == "HOME_POSITION" and (msg.latitude or msg.longitude):
                 return GeoPoint(from_e7(int(msg.latitude)), from_e7(int(msg.longitude)),
                                 int(msg.altitude) / 1000.0)
             if kind == "GLOBAL_POSITION_INT" and (msg.lat or msg.lon):
                 position = GeoPoint(from_e7(int(msg.lat)), from_e7(int(msg.lon)),
                                     int(msg.alt) / 1000.0)
-            if (kind == "COMMAND_ACK" and int(msg.command) == int(mavlink.MAV_CMD_REQUEST_MESSAGE)
-                    and not acked):
-                acked = True
-                round_trip = self.clock.now() - asked_at
-                self.rtt.sample(round_trip)
-                self.rtt.answered()
-                # the message follows the ack at once; allow it one more round trip
-                next_ask = min(next_ask, self.clock.now() + max(0.02, 2 * round_trip))
 
     def transfer_settings(self) -> TransferSettings:
         """The settings with the windows this vehicle takes (:data:`WINDOWS`): more in flight
         than the protocol's one at a time only for a firmware known to take them."""
         upload, download = WINDOWS.get(self.flavour or "", (1, 1))
         return replace(self.settings, upload_window=max(self.settings.upload_window, upload),
-                       window=max(self.settings.window, download))
+                       window=max(self.settings.window, download),
+                       partial_write=self.settings.partial_write or self.flavour == "ardupilot")
 
     def upload(self, items: Sequence[MissionItem], *, mission_type: int = 0,
                progress: ProgressCallback | None = None) -> UploadOperation:
@@ -436,12 +443,13 @@ class MissionClient:
         _amend(error, "previous", f"the vehicle holds its previous mission again: {what}")
 
 
-#: Rounds of asking for the home before taking the vehicle to have none.
-HOME_ROUNDS = 3
+#: Rounds of asking for the home at most, and rounds answered without it, before taking the
+#: vehicle to have none.
+HOME_ROUNDS, HOME_EMPTY_ROUNDS = 8, 2
 #: (upload, download) windows per firmware. Both take whichever item they expect next, so an
 #: upload may send items ahead of the request; ArduPilot answers every item request on its
 #: own, PX4 only the one it expects (any other aborts its send).
-WINDOWS: dict[str, tuple[int, int]] = {"ardupilot": (6, 8), "px4": (6, 1)}
+WINDOWS: dict[str, tuple[int, int]] = {"ardupilot": (6, 16), "px4": (6, 1)}
 
 
 #: What an operation says of a vehicle it left mid-transfer, before anyone looked.
@@ -493,7 +501,7 @@ def upload_mission(endpoint: str, mission: Mission | Sequence[MissionItem], *,
     """Upload (and with ``verify`` read back and compare) through :meth:`MissionClient.replace`.
 
     ``timeout_s`` is the first resend timeout, before the round trip is measured (default
-    1 s); ``stall_timeout_s`` how long the vehicle may make no progress (default 10 s: a
+    0.5 s); ``stall_timeout_s`` how long the vehicle may make no progress (default 10 s: a
     silent endpoint fails after that); ``deadline_s`` the most the upload may take (default
     30 s + 2 s per item). Raises MissionError for items a vehicle would refuse, HomeMismatch
     for a vehicle far from the start, TransferTimeout for a silent vehicle, TransferRejected

@@ -11,8 +11,9 @@ and position, with fault injection. Flavours:
   failed upload leaves a partial mission; an item 0 sent to an empty mission is appended after
   the home slot, as the firmware does); keeps every item as the firmware keeps it
   (:mod:`gcs_planner.mavlink.firmware`: parameters converted or dropped, centimetre altitudes,
-  frames of commands without a location) and refuses what it refuses; on download, seq 0 is its
-  home, 0/0/0 while it has none (``home=None``: no GPS fix yet).
+  frames of commands without a location) and refuses what it refuses; takes
+  MISSION_WRITE_PARTIAL_LIST (rewrites those items, acks ACCEPTED after the last); on download,
+  seq 0 is its home, 0/0/0 while it has none (``home=None``: no GPS fix yet).
 * ``px4``: heartbeats as PX4; MISSION_REQUEST_INT; ignores out-of-sequence items; answers a
   repeated MISSION_COUNT by re-requesting item 0 if it has none yet, else with
   MAV_MISSION_ERROR ("busy"), and goes on; drops a receive silently after
@@ -150,12 +151,20 @@ class FaultyChannel:
 
 @dataclass
 class _Receiving:
+    """An upload being received: items ``first`` .. ``count - 1`` (``first`` > 0: a partial
+    write)."""
+
     mission_type: int
     count: int
     partner: tuple[int, int]
     items: list[MissionItem] = field(default_factory=list)
     next_request_at: float = 0.0
     last_heard: float = 0.0   # ardupilot: the last item taken; px4: the last item or COUNT seen
+    first: int = 0
+
+    @property
+    def expected(self) -> int:
+        return self.first + len(self.items)
 
 
 class MockAutopilot:
@@ -321,6 +330,8 @@ class MockAutopilot:
             self._on_count(int(msg.count), mission_type, now)
         elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             self._on_item(msg, mission_type, now)
+        elif kind == "MISSION_WRITE_PARTIAL_LIST":
+            self._on_partial(int(msg.start_index), int(msg.end_index), mission_type, now)
         elif kind == "MISSION_REQUEST_LIST":
             self._emit(count_message(*self._partner, len(self._missions.get(mission_type, [])),
                                      mission_type), now)
@@ -366,7 +377,7 @@ class MockAutopilot:
                 int(now * 1000) & 0xFFFFFFFF, lat, lon, alt_mm, 0, 0, 0, 0, 0), now)
 
     def _request(self, receiving: _Receiving, now: float) -> None:
-        seq = len(receiving.items)
+        seq = receiving.expected
         make = request_message if self.flavour == "ardupilot" else request_int_message
         self._emit(make(*receiving.partner, seq, receiving.mission_type), now)
         receiving.next_request_at = now + self.request_interval_s
@@ -396,6 +407,22 @@ class MockAutopilot:
             self._ack(MAV_MISSION_ACCEPTED, mission_type, now)
             return
         self._receiving = _Receiving(mission_type, count, self._partner, last_heard=now)
+        self._request(self._receiving, now)
+
+    def _on_partial(self, start: int, end: int, mission_type: int, now: float) -> None:
+        """ArduPilot rewrites items start..end of its mission (in SITL: requests each, acks
+        ACCEPTED after the last; an end of -1 or past the mission is MAV_MISSION_ERROR). PX4
+        takes no partial writes."""
+        if self.flavour != "ardupilot":
+            self._ack(int(mavlink.MAV_MISSION_UNSUPPORTED), mission_type, now)
+            return
+        stored = self._missions.get(mission_type, [])
+        if not 0 <= start <= end < len(stored):
+            self._ack(int(mavlink.MAV_MISSION_ERROR), mission_type, now)
+            return
+        self._completed = None
+        self._receiving = _Receiving(mission_type, end + 1, self._partner, last_heard=now,
+                                     first=start)
         self._request(self._receiving, now)
 
     def _forced_result(self, seq: int | None) -> int | None:
@@ -431,7 +458,7 @@ class MockAutopilot:
             else:                                                           # no transfer
                 self._ack(int(mavlink.MAV_MISSION_ERROR), mission_type, now)
             return
-        expected = len(receiving.items)
+        expected = receiving.expected
         if self.flavour == "px4":
             receiving.last_heard = now
         if seq != expected:
@@ -456,7 +483,7 @@ class MockAutopilot:
                 stored.append(item)
         receiving.items.append(item)
         receiving.last_heard = now
-        if len(receiving.items) == receiving.count:
+        if receiving.expected == receiving.count:
             if self.flavour == "px4":
                 self._missions[mission_type] = receiving.items
             self._receiving = None

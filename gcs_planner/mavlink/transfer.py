@@ -38,6 +38,7 @@ from gcs_planner.mavlink.wire import (
     request_int_message,
     request_list_message,
     result_name,
+    write_partial_message,
 )
 from gcs_planner.mission.items import MissionItem
 
@@ -47,7 +48,9 @@ class TransferSettings:
     """How long to wait, in seconds.
 
     * ``initial_timeout_s``: the resend timeout before any round trip has been measured (RFC
-      6298's 1 s); then the timeout is the smoothed round trip plus four times its variation,
+      6298 has 1 s for the Internet; a telemetry radio answers well within half a second, and
+      the first exchanges of an upload, on a link that loses half of them, should not wait a
+      second each); then the timeout is the smoothed round trip plus four times its variation,
       kept within [``min_timeout_s``, ``max_timeout_s``] and doubled after a timeout.
     * ``stall_timeout_s``: give up when the vehicle has said nothing about the transfer this
       long (a silent or dead vehicle; also the wait for its first heartbeat).
@@ -58,15 +61,21 @@ class TransferSettings:
     * ``upload_window``: items an upload sends ahead of the one requested (1: only what is
       asked for, as the protocol has it; more for a vehicle known to take whichever item it
       expects next, as ArduPilot and PX4 do, which saves a round trip per item on a radio).
+    * ``partial_write``: the vehicle takes MISSION_WRITE_PARTIAL_LIST (ArduPilot): a lost final
+      ACK is recovered by rewriting the items not yet confirmed, not by the whole upload.
+    * ``copies``: copies of each message whose loss stalls a transfer (None: two on a long or
+      unmeasured link, one on a short one; see :meth:`RoundTripTimer.copies`).
     """
 
-    initial_timeout_s: float = 1.0
+    initial_timeout_s: float = 0.5
     min_timeout_s: float = 0.05
     max_timeout_s: float = 4.0
     stall_timeout_s: float = 10.0
     deadline_s: float | None = None
     window: int = 1
     upload_window: int = 1
+    partial_write: bool = False
+    copies: int | None = None
 
     def __post_init__(self) -> None:
         for name in ("initial_timeout_s", "min_timeout_s", "max_timeout_s", "stall_timeout_s"):
@@ -82,6 +91,8 @@ class TransferSettings:
         for name in ("window", "upload_window"):
             if not 1 <= getattr(self, name) <= 64:
                 raise ValueError(f"{name}: must be 1..64, got {getattr(self, name)!r}")
+        if self.copies is not None and not 1 <= self.copies <= 4:
+            raise ValueError(f"copies: must be 1..4, got {self.copies!r}")
 
     def deadline_for(self, items: int) -> float:
         return self.deadline_s if self.deadline_s is not None else 30.0 + 2.0 * items
@@ -112,9 +123,16 @@ class RoundTripTimer:
         self.backoff = 0
         self.expired_in_row = 0
         self.samples = 0
+        self.outliers = 0
 
     def sample(self, rtt: float) -> None:
+        """One round trip. A sample over three times the smoothed round trip of a long link is
+        dropped: it is the vehicle's own re-request (ArduPilot's comes a second later) after
+        its first was lost, which Karn's rule cannot tell from an answer."""
         rtt = max(0.0, rtt)
+        if self.srtt is not None and self.srtt >= self.SHORT_LINK_S and rtt > 3 * self.srtt:
+            self.outliers += 1
+            return
         if self.srtt is None:
             self.srtt, self.rttvar = rtt, rtt / 2
         else:
@@ -123,14 +141,25 @@ class RoundTripTimer:
         self.rto = self.srtt + max(self.GRANULARITY_S, 4 * self.rttvar)
         self.samples += 1
 
+    def copies(self) -> int:
+        """How many copies of a message whose loss stalls a transfer go out: the settings'
+        ``copies``, else two on a long link or one not measured yet (a radio loses packets to
+        noise, so each copy is a fresh chance: 30 % loss each way drops one exchange in two, a
+        doubled request one in four), one on a short link."""
+        if self.settings.copies is not None:
+            return self.settings.copies
+        return 1 if self.srtt is not None and self.srtt < self.SHORT_LINK_S else 2
+
     def pacing_s(self) -> float:
         """The gap between items sent back to back, so that the jitter of a long link (a radio,
-        a relay) seldom reorders them: twice the round trip's variation, at most 0.1 s. None on
-        a short link (a round trip under :attr:`SHORT_LINK_S`: loopback, a cable), whose
-        variation is the vehicle's loop, not the link's."""
+        a relay) reorders fewer of them: half the round trip's variation, at most 50 ms (more
+        keeps the vehicle waiting longer than the reordering costs: measured on a model of
+        ArduPilot behind 30 % loss and 100 +- 20 ms each way). None on a short link (a round
+        trip under :attr:`SHORT_LINK_S`: loopback, a cable), whose variation is the vehicle's
+        loop, not the link's."""
         if self.srtt is None or self.srtt < self.SHORT_LINK_S:
             return 0.0
-        return min(0.1, 2 * self.rttvar)
+        return min(0.05, 0.5 * self.rttvar)
 
     def base_timeout(self) -> float:
         """The timeout without the backoff."""
@@ -249,9 +278,16 @@ class Operation:
         self.started_at = self.heard_at = self.clock.now()
         self.give_up_at = self.started_at + self.settings.deadline_for(items)
 
-    def send(self, msg: Message) -> None:
-        self.stats.sent += 1
-        self._send_raw(msg)
+    def send(self, msg: Message, copies: int = 1) -> None:
+        for _ in range(copies):
+            self.stats.sent += 1
+            self._send_raw(msg)
+
+    def send_control(self, msg: Message) -> None:
+        """A message whose loss stalls the transfer (COUNT, REQUEST_LIST, CLEAR_ALL, a request
+        asked again): in :meth:`RoundTripTimer.copies` copies. Each side takes a repeat of
+        these as the same message (the vehicle re-requests, we drop a repeated answer)."""
+        self.send(msg, self.rtt.copies())
 
     def arm(self) -> None:
         self.timer = self.clock.now() + self.rtt.timeout()
@@ -349,6 +385,7 @@ class _Sent:
 
 class UploadStep(enum.Enum):
     SEND_COUNT = "send_count"
+    WRITE_PARTIAL = "write_partial"
     SEND_ITEMS = "send_items"
     AWAIT_ACK = "await_ack"
     DONE = "done"
@@ -409,6 +446,8 @@ class UploadOperation(Operation):
         self.cancelled = 0            # MAV_MISSION_OPERATION_CANCELLED acks taken
         self.held_error: str | None = None
         self.resume_at = -1           # where the pass before stopped (see resume)
+        self.partial_from = -1        # the first item of a partial write (see write_partial)
+        self.partial_writes = 0
         self.error_passes: dict[int, int] = {}   # seq -> passes that ended in a held error
         self.result: str | None = None
         self.window = self.settings.upload_window
@@ -432,7 +471,7 @@ class UploadOperation(Operation):
     def send_count(self) -> None:
         at, times = self._count_sent
         self._count_sent = (self.clock.now() if times == 0 else at, times + 1)
-        self.send(count_message(self.target.system, self.target.component, self.count,
+        self.send_control(count_message(self.target.system, self.target.component, self.count,
                                 self.mission_type))
         self.arm()
 
@@ -483,9 +522,10 @@ class UploadOperation(Operation):
         return max(5.0, 8 * self.rtt.base_timeout())
 
     def _sample(self, sent: _Sent | None) -> None:
-        """An item sent once as the one requested, answered: a round trip (one sent ahead
-        waited for the ones before it; one sent again is ambiguous)."""
-        if sent is not None and sent.times == 1 and sent.head:
+        """The request for the item after one sent once: a round trip. The vehicle took that
+        one transmission as it arrived (one that comes out of turn is dropped, and asked for
+        again), and asked for the next at once. (One sent again is ambiguous, Karn's rule.)"""
+        if sent is not None and sent.times == 1:
             self.rtt.sample(self.clock.now() - sent.first_at)
 
     def on_request(self, msg: Message) -> None:
@@ -553,7 +593,9 @@ class UploadOperation(Operation):
             return
         if code == MAV_MISSION_ERROR:
             self.stats.nonfatal_acks += 1
-            if self.last_item_sent and self.step is not UploadStep.SEND_COUNT:
+            if self.step is UploadStep.WRITE_PARTIAL:
+                self.held_error = name     # a stray item's, or a refusal of the partial write
+            elif self.last_item_sent and self.step is not UploadStep.SEND_COUNT:
                 self.ask_last_item(name)   # done receiving: its ACK may have been lost
             elif self.step is UploadStep.SEND_COUNT and self.resume_at >= 0:
                 self.resume()              # PX4, still receiving: "busy"
@@ -568,9 +610,13 @@ class UploadOperation(Operation):
 
     def ask_last_item(self, error: str) -> None:
         """The vehicle is not receiving although it was sent every item: it may have taken them
-        all and its ACK been lost. Ask with the last item alone: PX4 re-acks it ACCEPTED;
-        ArduPilot, which sends its ACK once, errors it again, and after one more round trip
-        (for an ACCEPTED still on its way) the upload starts over."""
+        all and its ACK been lost. A vehicle that takes partial writes (ArduPilot, which sends
+        its ACK once) rewrites what it has not confirmed (:meth:`write_partial`). Others get the
+        last item alone: PX4 re-acks it ACCEPTED; one that errors it again is given one more
+        round trip (for an ACCEPTED still on its way), then the upload starts over."""
+        if self.settings.partial_write:
+            self.write_partial()
+            return
         if self.asked_last:
             self.held_error = error
             self.timer = min(self.timer, self.clock.now() + self.rtt.base_timeout())
@@ -582,11 +628,35 @@ class UploadOperation(Operation):
         self.send_items([self.count - 1])
         self.arm()
 
+    def write_partial(self) -> None:
+        """MISSION_WRITE_PARTIAL_LIST from the item the vehicle asked for last to the end: it
+        has every item before that one (it asked for it), rewrites the rest (the same items) and
+        acks ACCEPTED at the end, for the one exchange of a few items a lost final ACK costs
+        instead of the whole upload again."""
+        start = max(self.requested, 0)
+        self.partial_from = start
+        self.partial_writes += 1
+        self.held_error = None
+        self.last_item_sent = False
+        self.queue.clear()
+        self._item_sent.clear()
+        self.sent_highest = self.count - 1
+        self.requested = self.pass_highest = start - 1
+        self.step = UploadStep.WRITE_PARTIAL
+        self.send_partial_list()
+
+    def send_partial_list(self) -> None:
+        self.send_control(write_partial_message(self.target.system, self.target.component,
+                                        self.partial_from, self.count - 1, self.mission_type))
+        self.arm()
+
     def fast_resend(self) -> None:
         """ArduPilot acks an item it did not expect with MAV_MISSION_INVALID_SEQUENCE: when that
-        comes more than half a round trip after the item it wants went out, an item sent ahead
-        overtook a lost one. Go back to the item asked for now, as TCP's fast retransmit does on
-        a duplicate ack, instead of at the timeout."""
+        comes more than half a round trip after the item it wants last went out, an item sent
+        ahead overtook it, and it was most likely lost. Go back to the item asked for now, as
+        TCP's fast retransmit does on a duplicate ack, instead of at the timeout. (Waiting for a
+        whole round trip instead was slower on the 30 %-loss bench link: a needless resend
+        costs a few bytes, a lost item a round trip.)"""
         head = self._item_sent.get(self.requested)
         srtt = self.rtt.srtt
         if (self.step is not UploadStep.SEND_ITEMS or self.window == 1 or head is None
@@ -620,6 +690,7 @@ class UploadOperation(Operation):
         if self.requested >= 0 or self.last_item_sent or self.cancelled:
             self.restarts += 1
         self.resume_at = self.requested
+        self.partial_from = -1
         self.requested = -1
         self.pass_highest = self.sent_highest = -1
         self.pass_started_at = self.clock.now()
@@ -635,7 +706,12 @@ class UploadOperation(Operation):
         self.expire()
         silent = self.clock.now() - max(self.heard_at, self.pass_started_at) >= \
             self.restart_silence_s
-        if self.step is UploadStep.SEND_COUNT:
+        if self.step is UploadStep.WRITE_PARTIAL:
+            if self.held_error is not None and self.error_persists():
+                self.start_over()             # it will not take the partial write: all again
+                return
+            self.send_partial_list()
+        elif self.step is UploadStep.SEND_COUNT:
             if self.held_error is not None:   # the COUNT drew MAV_MISSION_ERROR, not a request
                 if self.error_persists():
                     self.reject(self.held_error)
@@ -710,7 +786,7 @@ class DownloadOperation(Operation):
         super().__init__(send, clock, target, **kwargs)
         self.count = -1
         self.received: dict[int, MissionItem] = {}
-        self.outstanding: dict[int, tuple[float, int]] = {}   # seq -> (first asked at, times)
+        self.outstanding: dict[int, tuple[float, int, float]] = {}  # seq -> first, times, last
         self.next_seq = 0
         self.held_error: str | None = None
         self._list_sent: tuple[float, int] = (0.0, 0)
@@ -731,15 +807,20 @@ class DownloadOperation(Operation):
     def send_request_list(self) -> None:
         at, times = self._list_sent
         self._list_sent = (self.clock.now() if times == 0 else at, times + 1)
-        self.send(request_list_message(self.target.system, self.target.component,
+        self.send_control(request_list_message(self.target.system, self.target.component,
                                        self.mission_type))
         self.arm()
 
     def request(self, seq: int) -> None:
-        at, times = self.outstanding.get(seq, (self.clock.now(), 0))
-        self.outstanding[seq] = (at, times + 1)
-        self.send(request_int_message(self.target.system, self.target.component, seq,
-                                      self.mission_type))
+        now = self.clock.now()
+        at, times, _last = self.outstanding.get(seq, (now, 0, now))
+        self.outstanding[seq] = (at, times + 1, now)
+        message = request_int_message(self.target.system, self.target.component, seq,
+                                      self.mission_type)
+        if times:
+            self.send_control(message)   # asked again: its request or answer was lost
+        else:
+            self.send(message)
 
     def fill_window(self) -> None:
         while len(self.outstanding) < self.settings.window and self.next_seq < self.count:
@@ -787,8 +868,22 @@ class DownloadOperation(Operation):
             self.finish()
             return
         self.report(len(self.received), self.count)
+        self.ask_again_overdue()
         self.fill_window()
         self.arm()
+
+    def ask_again_overdue(self) -> None:
+        """An item arrived: ask again at once for those asked for more than a round trip and
+        twice its variation ago (their request or answer was lost; on a radio that is half the
+        exchanges) instead of waiting for the resend timeout, which is twice as much margin."""
+        srtt = self.rtt.srtt
+        if srtt is None or self.settings.window == 1:
+            return
+        overdue = srtt + 2 * self.rtt.rttvar
+        now = self.clock.now()
+        for seq, (_first, _times, last) in sorted(self.outstanding.items()):
+            if now - last > overdue:
+                self.request(seq)
 
     def on_ack(self, msg: Message) -> None:
         code, name = self.ack_result(msg)
@@ -875,7 +970,7 @@ class ClearOperation(Operation):
     def send_clear(self) -> None:
         at, times = self._sent
         self._sent = (self.clock.now() if times == 0 else at, times + 1)
-        self.send(clear_all_message(self.target.system, self.target.component,
+        self.send_control(clear_all_message(self.target.system, self.target.component,
                                     self.mission_type))
         self.arm()
 

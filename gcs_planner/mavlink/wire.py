@@ -123,6 +123,13 @@ def request_message(target_system: int, target_component: int, seq: int,
                                                    mission_type)
 
 
+def write_partial_message(target_system: int, target_component: int, start: int, end: int,
+                          mission_type: int) -> Message:
+    """MISSION_WRITE_PARTIAL_LIST: rewrite items ``start``..``end`` of the stored mission."""
+    return mavlink.MAVLink_mission_write_partial_list_message(target_system, target_component,
+                                                             start, end, mission_type)
+
+
 def request_list_message(target_system: int, target_component: int,
                          mission_type: int) -> Message:
     return mavlink.MAVLink_mission_request_list_message(target_system, target_component,

@@ -127,3 +127,20 @@ def test_ardupilot_appends_an_item_0_sent_to_an_empty_mission_after_its_home_slo
     mock._handle(from_gcs(count_message(1, 1, 1, 0)), 0.01)
     send_items(mock, range(1), 0.011)
     assert len(mock.mission()) == 1
+
+
+def test_ardupilot_rewrites_part_of_its_mission_on_a_partial_write_as_sitl_does() -> None:
+    """In SITL: MISSION_WRITE_PARTIAL_LIST(3, 5) draws requests for 3, 4, 5 and ACCEPTED; an end
+    of -1 draws MAV_MISSION_ERROR."""
+    from gcs_planner.mavlink.wire import write_partial_message
+
+    mock = MockAutopilot(flavour="ardupilot")
+    mock._handle(from_gcs(count_message(1, 1, 5, 0)), 0.0)
+    send_items(mock, range(5), 0.001)
+    replies(mock)
+    mock._handle(from_gcs(write_partial_message(1, 1, 3, 4, 0)), 0.01)
+    send_items(mock, range(3, 5), 0.011)
+    assert replies(mock) == [("MISSION_REQUEST", 3), ("MISSION_REQUEST", 4), ACCEPTED]
+    mock._handle(from_gcs(write_partial_message(1, 1, 3, -1, 0)), 0.02)
+    assert replies(mock) == [ERROR]
+    assert len(mock.mission()) == 5

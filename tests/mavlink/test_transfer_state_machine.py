@@ -28,8 +28,9 @@ from gcs_planner.mavlink.transfer import RoundTripTimer, UploadStep
 from gcs_planner.mavlink.wire import RESULT_NAMES, item_message
 
 GCS = (255, 190)
-#: The defaults: a first resend timeout of 1 s, then the measured round trip (>= 0.2 s).
-SETTINGS = TransferSettings()
+#: The defaults (a first resend timeout of 0.5 s, then the measured round trip), with one copy
+#: of each message, so that every message sent can be named in order.
+SETTINGS = TransferSettings(copies=1)
 MAV_MISSION_ERROR = int(mavlink.MAV_MISSION_ERROR)
 MAV_MISSION_OPERATION_CANCELLED = int(mavlink.MAV_MISSION_OPERATION_CANCELLED)
 
@@ -101,8 +102,27 @@ def sent_seqs(link: FakeLink) -> list[int]:
 
 # --- the resend timer ---
 
-def test_the_resend_timeout_starts_at_one_second_before_any_round_trip_is_measured() -> None:
-    assert RoundTripTimer(SETTINGS).timeout() == 1.0
+def test_the_resend_timeout_starts_at_half_a_second_before_any_round_trip_is_measured(
+        ) -> None:
+    assert RoundTripTimer(SETTINGS).timeout() == 0.5
+
+
+def test_messages_that_stall_a_transfer_go_twice_on_a_long_or_unmeasured_link() -> None:
+    timer = RoundTripTimer(TransferSettings())
+    assert timer.copies() == 2
+    timer.sample(0.2)
+    assert timer.copies() == 2
+    short = RoundTripTimer(TransferSettings())
+    short.sample(0.002)
+    assert short.copies() == 1
+
+
+def test_a_doubled_count_and_request_list_reach_a_vehicle_through_a_lost_copy(
+        clock: FakeClock) -> None:
+    """Each copy is a fresh chance: the first COUNT is lost, its copy gets through."""
+    op, link = run_upload(2, Vehicle(2, drop={0}), clock, settings=TransferSettings())
+    assert op.finished and op.stats.resends == 0
+    assert link.sent_types()[:2] == ["MISSION_COUNT", "MISSION_COUNT"]
 
 
 def test_the_resend_timeout_follows_the_smoothed_round_trip_and_its_variation() -> None:
@@ -181,7 +201,7 @@ def test_upload_resends_the_count_after_the_first_timeout_when_the_first_request
     op, link = run_upload(2, Vehicle(2, drop={0}), clock)
     assert op.finished
     assert link.sent_types()[:2] == ["MISSION_COUNT", "MISSION_COUNT"]
-    assert clock.now() - start == pytest.approx(1.0, abs=0.01)
+    assert clock.now() - start == pytest.approx(0.5, abs=0.01)
     assert op.stats.resends == 1
 
 
@@ -202,7 +222,7 @@ def test_upload_resends_after_the_measured_round_trip_not_a_fixed_timeout(
     assert op.finished
     waited = sent_at[3][1] - sent_at[3][0]
     assert waited == pytest.approx(op.rtt.srtt + 4 * op.rtt.rttvar, abs=0.05)
-    assert waited < 0.5
+    assert waited < 0.45
 
 
 def test_upload_resends_the_item_and_the_one_after_it_on_a_timeout(clock: FakeClock) -> None:
@@ -389,6 +409,36 @@ def test_upload_starts_over_when_the_vehicle_answers_the_repeated_last_item_with
     assert clock.now() - start < 1.0
 
 
+def test_upload_recovers_a_lost_final_ack_from_ardupilot_with_a_partial_write(
+        clock: FakeClock) -> None:
+    """ArduPilot acks a repeated last item MAV_MISSION_ERROR (its ACK went once, and was lost);
+    with partial writes the uploader rewrites the items it has not seen confirmed, here the
+    last one, and takes that transfer's ACCEPTED instead of uploading everything again."""
+    state = {"done": False, "partial": None}
+
+    def vehicle(msg: Any, link: FakeLink) -> None:
+        kind = msg.get_type()
+        if kind == "MISSION_COUNT":
+            link.reply(request(0), after=0.001)
+        elif kind == "MISSION_WRITE_PARTIAL_LIST":
+            state["partial"] = (msg.start_index, msg.end_index)
+            state["done"] = False
+            link.reply(request(int(msg.start_index)), after=0.001)
+        elif kind == "MISSION_ITEM_INT" and state["done"]:
+            link.reply(ack(MAV_MISSION_ERROR), after=0.001)      # not receiving
+        elif kind == "MISSION_ITEM_INT" and msg.seq < 3:
+            link.reply(request(msg.seq + 1), after=0.001)
+        elif kind == "MISSION_ITEM_INT":
+            state["done"] = True
+            if state["partial"] is not None:          # the first pass's ACK is lost
+                link.reply(ack(), after=0.001)
+    op, link = run_upload(4, vehicle, clock,
+                          settings=TransferSettings(copies=1, partial_write=True))
+    assert op.finished and op.restarts == 0 and op.partial_writes == 1
+    assert state["partial"] == (3, 3)
+    assert link.sent_types().count("MISSION_COUNT") == 1
+
+
 def test_upload_starts_over_when_the_vehicle_says_nothing_after_the_last_item(
         clock: FakeClock) -> None:
     state = {"passes": 0}
@@ -447,7 +497,7 @@ def test_upload_resends_to_a_silent_vehicle_until_the_stall_timeout(
     with pytest.raises(TransferTimeout):
         Driver(link, clock).run(op)
     gaps = [b - a for a, b in itertools.pairwise(counts)]
-    assert gaps == pytest.approx([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])   # then the stall timeout
+    assert gaps == pytest.approx([0.5, 0.5, 0.5] + [1.0] * 8)   # then the stall timeout
 
 
 def test_upload_keeps_going_while_it_progresses_and_stops_at_its_deadline(
@@ -506,7 +556,7 @@ def run_download(vehicle: Any, clock: FakeClock, window: int = 1
                  ) -> tuple[DownloadOperation, FakeLink]:
     link = FakeLink(clock, vehicle)
     op = DownloadOperation(link.send, clock, Target(1, 1),
-                           settings=TransferSettings(window=window))
+                           settings=TransferSettings(window=window, copies=1))
     Driver(link, clock).run(op)
     return op, link
 
