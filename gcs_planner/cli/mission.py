@@ -20,6 +20,7 @@ def register(subparsers: Any) -> None:
     mission.add_argument("--format", default="items",
                          choices=("items", "qgc", "wpl", "geojson", "kml"))
     mission.add_argument("-o", "--output", metavar="FILE", help="write here instead of stdout")
+    _choices(mission)
     mission.set_defaults(handler=run_mission)
 
     upload = subparsers.add_parser(
@@ -33,6 +34,7 @@ def register(subparsers: Any) -> None:
                         help="udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, udp:HOST:PORT, "
                              "or a serial device /dev/ttyUSB0:57600 (a telemetry radio)")
     upload.add_argument("--verify", action="store_true", help="read back and compare")
+    _choices(upload)
     upload.add_argument("--on-failure", choices=("restore", "clear", "leave"),
                         default="restore",
                         help="what a vehicle left with part of the new mission gets: its "
@@ -80,6 +82,21 @@ def register(subparsers: Any) -> None:
     mock.set_defaults(handler=run_mock_autopilot)
 
 
+def _choices(parser: Any) -> None:
+    """The mission settings chosen at export or upload time (the scenario's by default)."""
+    parser.add_argument("--autopilot", choices=("ardupilot", "px4"), default=None,
+                        help="mission flavour (default: the scenario's mission.autopilot)")
+    parser.add_argument("--altitude-frame", choices=("amsl", "relative", "terrain"),
+                        default=None, help="default: the scenario's mission.altitude_frame")
+    parser.add_argument("--end", choices=("rtl", "land", "none"), default=None,
+                        help="what the mission ends with (default: the scenario's mission.end)")
+
+
+def _chosen(args: argparse.Namespace) -> dict[str, str | None]:
+    return {"autopilot": args.autopilot, "altitude_frame": args.altitude_frame,
+            "end": args.end}
+
+
 def _write(text: str, output: str | None) -> None:
     if output is None:
         sys.stdout.write(text if text.endswith("\n") else text + "\n")
@@ -96,7 +113,7 @@ def run_mission(args: argparse.Namespace) -> int:
     from gcs_planner.result import load_result
 
     result = load_result(args.result)
-    mission = build_mission(result)
+    mission = build_mission(result, **_chosen(args))
     reasons = upload_refusal(result)  # exported all the same, but said
     for reason in reasons:
         print(f"gcs-planner mission: warning: {reason}", file=sys.stderr)
@@ -155,7 +172,7 @@ def run_upload(args: argparse.Namespace) -> int:
         return EXIT_NOT_FLYABLE
     for reason in forced:
         print(f"gcs-planner upload: warning: forced although {reason}", file=sys.stderr)
-    mission = build_mission(result)
+    mission = build_mission(result, **_chosen(args))
     line = _ProgressLine(sys.stderr)
     try:
         limit = {} if args.max_home_distance_m is None else {

@@ -7,7 +7,13 @@ This package knows results and scenarios, never the planner; the MAVLink layer k
 
 from __future__ import annotations
 
-from gcs_planner.mission.build import FRAMES, build_mission, build_mission_from_path
+from gcs_planner.mission.build import (
+    CHOICES,
+    FRAMES,
+    build_mission,
+    build_mission_from_path,
+    with_mission_settings,
+)
 from gcs_planner.mission.formats import (
     FORMATS,
     MEDIA_TYPES,
@@ -27,6 +33,7 @@ from gcs_planner.mission.items import (
 )
 
 __all__ = [
+    "CHOICES",
     "FORMATS",
     "FRAMES",
     "MEDIA_TYPES",
@@ -43,4 +50,5 @@ __all__ = [
     "import_qgc_plan",
     "import_wpl",
     "validate_items",
+    "with_mission_settings",
 ]

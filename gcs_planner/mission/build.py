@@ -8,6 +8,8 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Literal
 
+from pydantic import ValidationError
+
 from gcs_planner.errors import GcsPlannerError, MissionError
 from gcs_planner.geo import GeoPoint, scenario_to_geodetic, to_e7
 from gcs_planner.mission.items import (
@@ -49,10 +51,39 @@ def _item(seq: int, frame: int, command: int, *, current: int = 0,
                        x=x, y=y, z=round(float(z), 3))
 
 
-def build_mission(result: PlanResult) -> Mission:
+#: The mission settings an export or an upload may choose instead of the scenario's.
+CHOICES = ("autopilot", "altitude_frame", "end")
+
+
+def with_mission_settings(scenario: Scenario, **choices: str | None) -> Scenario:
+    """The scenario with some of its ``mission`` settings replaced (None keeps the scenario's):
+    ``autopilot``, ``altitude_frame``, ``end``; checked as the scenario's own are."""
+    unknown = set(choices) - set(CHOICES)
+    if unknown:
+        raise MissionError(f"{sorted(unknown)[0]}: not a mission setting one may choose")
+    chosen = {k: v for k, v in choices.items() if v is not None}
+    if not chosen:
+        return scenario
+    doc = scenario.mission.model_dump()
+    doc.update(chosen)
+    try:
+        settings = type(scenario.mission).model_validate(doc)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        field = ".".join(str(p) for p in first["loc"])
+        raise MissionError(f"mission.{field}: {first['msg']}") from None
+    return scenario.model_copy(update={"mission": settings})
+
+
+def build_mission(result: PlanResult, *, autopilot: str | None = None,
+                  altitude_frame: str | None = None, end: str | None = None) -> Mission:
     """The mission of a result: its scenario's ``geo`` and ``mission`` settings applied to its
-    path (start first, goal last). Raises MissionError if the items would not be valid."""
-    return build_mission_from_path(result.scenario, result.path)
+    path (start first, goal last), with the autopilot flavour, altitude frame and mission end
+    chosen here when given (the scenario's otherwise). Raises MissionError if the items would
+    not be valid."""
+    scenario = with_mission_settings(result.scenario, autopilot=autopilot,
+                                     altitude_frame=altitude_frame, end=end)
+    return build_mission_from_path(scenario, result.path)
 
 
 def build_mission_from_path(scenario: Scenario, path: Sequence[Sequence[float]]) -> Mission:

@@ -153,3 +153,19 @@ def test_a_mission_without_any_current_item_is_refused(result: Any) -> None:
     items[0] = replace(items[0], current=0)
     with pytest.raises(MissionError, match="exactly one"):
         validate_items(items)
+
+
+def test_the_flavour_frame_and_end_are_chosen_at_export_time_over_the_scenario_s(
+        result: Any) -> None:
+    assert result.scenario.mission.autopilot == "ardupilot"
+    mission = build_mission(result, autopilot="px4", altitude_frame="amsl", end="land")
+    assert mission.autopilot == "px4" and mission.items[0].command == TAKEOFF
+    assert mission.items[-1].command == LAND and {it.frame for it in mission.items} == {0}
+    assert build_mission(result).items == build_mission(result, autopilot=None).items
+
+
+def test_a_choice_that_is_not_a_mission_setting_is_refused(result: Any) -> None:
+    from gcs_planner.mission import with_mission_settings
+
+    with pytest.raises(MissionError, match="speed_m_s: not a mission setting one may choose"):
+        with_mission_settings(result.scenario, speed_m_s="3")

@@ -131,3 +131,12 @@ def test_mock_autopilot_command_serves_an_upload(result_file: Any, capsys: Any) 
         thread.join(timeout=5)
     assert codes == [0]
     assert "holds 5 mission items" in capsys.readouterr().err
+
+
+def test_mission_takes_the_flavour_frame_and_end_at_export_time(result_file: Any,
+                                                               capsys: Any) -> None:
+    assert main(["mission", result_file(), "--autopilot", "px4", "--altitude-frame", "amsl",
+                 "--end", "land"]) == 0
+    items = json.loads(capsys.readouterr().out)
+    assert [item["command"] for item in items] == [22, 16, 16, 16, 21]
+    assert {item["frame"] for item in items} == {0}
