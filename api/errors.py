@@ -82,6 +82,14 @@ class JobNotFoundError(ServiceError, LookupError):
         super().__init__(f"no job {job_id}")
 
 
+class UploadNotFoundError(JobNotFoundError):
+    """No upload of that id for that job (404, as an unknown job)."""
+
+    def __init__(self, job_id: str, upload_id: str) -> None:
+        super().__init__(job_id)
+        self.args = (f"job {job_id} has no upload {upload_id}",)
+
+
 class JobNotReadyError(ServiceError):
     """The job has no result (yet, or ever: it failed or was cancelled before any)."""
 

@@ -115,15 +115,31 @@ class UploadRequest(BaseModel):
     endpoint: str = Field(
         max_length=300, examples=["udpout:127.0.0.1:14550"],
         description="pymavlink connection string SCHEME:HOST:PORT (udpout, udpin, udp, tcp, "
-        "tcpin); the host must be in the service's allow-list (GCS_UPLOAD_ALLOW).",
+        "tcpin) or a serial device /dev/NAME:BAUD; the host (or the device's exact path) must "
+        "be in the service's allow-list (GCS_UPLOAD_ALLOW).",
     )
     verify: bool = Field(True, description="Read the mission back and compare every item.")
     timeout_s: float | None = Field(
-        None, gt=0, le=30, description="Per-message timeout, seconds (default: the service's "
-        "GCS_UPLOAD_TIMEOUT_S).",
+        None, gt=0, le=30, description="First resend timeout, seconds, before the round trip "
+        "is measured (default: the service's GCS_UPLOAD_TIMEOUT_S).",
     )
-    retries: int | None = Field(None, ge=0, le=20, description="Resends per message (default: "
-                                "the service's GCS_UPLOAD_RETRIES).")
+    autopilot: Literal["ardupilot", "px4"] | None = Field(
+        None, description="Mission flavour (default: the scenario's mission.autopilot).")
+    altitude_frame: Literal["amsl", "relative", "terrain"] | None = Field(
+        None, description="Altitude frame (default: the scenario's mission.altitude_frame).")
+    end: Literal["rtl", "land", "none"] | None = Field(
+        None, description="What the mission ends with (default: the scenario's mission.end).")
+    on_failure: Literal["restore", "clear", "leave"] = Field(
+        "restore", description="What a vehicle left with part of the new mission gets: its "
+        "previous mission back (downloaded before the upload), an empty one, or nothing.")
+    max_home_distance_m: float | None = Field(
+        None, ge=0, le=100000, description="Refuse when the vehicle's home is farther than this "
+        "from the planned start, metres (default 25).")
+    force_home: bool = Field(False, description="Upload even when the vehicle's home is far "
+                             "from the planned start.")
+    stall_timeout_s: float | None = Field(
+        None, gt=0, le=120, description="Give up when the vehicle says nothing for this long, "
+        "seconds (default 10; also the wait for its first heartbeat).")
     force: bool = Field(False, description="Upload even a result that is not flyable (SPEC §3) "
                         "or whose scenario gives no geo origin; without it such an upload is "
                         "refused with 409 naming what fails. The record keeps `forced`.")

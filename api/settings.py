@@ -120,9 +120,10 @@ class Settings(BaseSettings):
         "serial devices by their exact path (/dev/ttyUSB0: a telemetry radio); comma "
         "separated in the environment.",
     )
-    upload_timeout_s: float = Field(1.5, gt=0, description="MAVLink per-message timeout of "
-                                    "an upload, seconds (a request may set its own).")
-    upload_retries: int = Field(5, ge=0, description="Resends per message of an upload.")
+    upload_timeout_s: float | None = Field(
+        None, gt=0, description="First resend timeout of an upload before its round trip is "
+        "measured, seconds (default: the uploader's, 0.5; a request may set its own). Uploads "
+        "give up on a stall or their deadline, not after a count of resends (docs/mission.md).")
 
     # -- terrain (DEMs) ---------------------------------------------------------------------------
     terrain_dir: Path | None = Field(

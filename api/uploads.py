@@ -1,14 +1,21 @@
-"""Mission upload from the service: the endpoint allow-list, and the library's uploader run on a
-thread (never on the event loop), one upload at a time per endpoint, every outcome recorded."""
+"""Mission upload from the service: the endpoint allow-list, and uploads as operations (an id at
+once, progress while the library's uploader runs on a thread, never on the event loop, one at a
+time per endpoint; every outcome recorded)."""
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import ipaddress
 import logging
 import time
 import uuid
-from typing import Any
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from pydantic import BaseModel, Field
 
 from api.errors import JobNotReadyError, UploadFailedError
 from api.metrics import ServiceMetrics
@@ -17,6 +24,7 @@ from api.settings import Settings
 from api.store import AsyncStore, JobRecord, UploadRecord
 from gcs_planner.errors import EndpointNotAllowed, GcsPlannerError, LinkError, TransferError
 from gcs_planner.mavlink.link import parse_endpoint
+from gcs_planner.mavlink.transfer import TransferProgress
 
 log = logging.getLogger("gcs_planner.service")
 
@@ -64,8 +72,60 @@ def endpoint_allowed(endpoint: str, allow: list[str]) -> bool:
     return False
 
 
+class UploadProgress(BaseModel):
+    """Where a running upload is: the operation (``backup``: the vehicle's mission downloaded
+    first, ``upload``, ``verify``, ``verify restore`` ...), its step, items done of total."""
+
+    operation: str = Field(description="backup, upload, verify, ... (see docs/mission.md).")
+    step: str = Field(description="The operation's step (send_items, request_items, ...).")
+    done: int = Field(description="Items moved so far.")
+    total: int = Field(description="Items of the operation.")
+
+
+class UploadStatus(BaseModel):
+    """An upload as an operation: running (with its progress), then succeeded or failed with
+    the outcome recorded as in GET /plan/{id}/uploads."""
+
+    id: str = Field(description="The upload's id (GET /plan/{job_id}/uploads/{id}).")
+    job_id: str = Field(description="The job whose mission it is.")
+    endpoint: str = Field(description="Where it goes.")
+    status: Literal["running", "succeeded", "failed"] = Field(
+        description="running until the vehicle has the mission (or has refused it).")
+    progress: UploadProgress | None = Field(None, description="The last step reported.")
+    upload: UploadResult | None = Field(None, description="The recorded outcome, once done.")
+
+
+@dataclass
+class LiveUpload:
+    """An upload this process is running (or ran: kept until a later one replaces it)."""
+
+    id: str
+    job_id: str
+    endpoint: str
+    progress: TransferProgress | None = None
+    record: UploadRecord | None = None
+    subscribers: set[asyncio.Queue[UploadStatus]] = field(default_factory=set)
+    task: asyncio.Task[None] | None = None
+
+    def status(self) -> UploadStatus:
+        record = self.record
+        progress = None if self.progress is None else UploadProgress(
+            operation=self.progress.operation, step=self.progress.step,
+            done=self.progress.done, total=self.progress.total)
+        return UploadStatus(id=self.id, job_id=self.job_id, endpoint=self.endpoint,
+                            status="running" if record is None else record.status,
+                            progress=progress,
+                            upload=None if record is None else UploadResult.of(record))
+
+
 class Uploader:
-    """Runs uploads for the service."""
+    """Runs uploads for the service as operations: :meth:`start` checks what can be checked at
+    once (the allow-list, a result, flyability, the mission) and answers with an id; the
+    transfer runs on a thread, one at a time per endpoint, its progress published to
+    subscribers, its outcome recorded whether it succeeds or not."""
+
+    #: Finished uploads kept in memory for GET and SSE (older ones are read from the store).
+    KEEP_FINISHED = 256
 
     def __init__(self, settings: Settings, store: AsyncStore, *, concurrency: int = 4,
                  metrics: ServiceMetrics | None = None) -> None:
@@ -74,6 +134,7 @@ class Uploader:
         self.metrics = metrics
         self._locks: dict[str, asyncio.Lock] = {}
         self._slots = asyncio.Semaphore(concurrency)
+        self._live: OrderedDict[str, LiveUpload] = OrderedDict()
 
     def check(self, endpoint: str) -> None:
         if not endpoint_allowed(endpoint, self.settings.upload_allow):
@@ -82,8 +143,11 @@ class Uploader:
                 f"{','.join(self.settings.upload_allow) or 'empty'})"
             )
 
-    async def upload(self, job: JobRecord, request: UploadRequest) -> UploadRecord:
-        """Upload the job's mission; the outcome is recorded whether it succeeds or not."""
+    async def start(self, job: JobRecord, request: UploadRequest) -> LiveUpload:
+        """Check and start an upload of the job's mission; the outcome is recorded when it
+        ends. Raises at once (nothing sent, nothing recorded) for an endpoint not allowed, a
+        job without a result, a result that is not flyable unless forced, a mission that
+        cannot be built."""
         self.check(request.endpoint)
         if job.result is None:
             raise JobNotReadyError(f"job {job.id} is {job.status} and has no result to upload")
@@ -95,43 +159,101 @@ class Uploader:
             lambda: PlanResult.from_dict(job.result, terrain_files=self.settings.terrain_files))
         # SPEC §6: refused (NotFlyable, 409) unless forced; nothing is sent or recorded then
         forced = await asyncio.to_thread(check_upload, result, force=request.force)
-        mission = await asyncio.to_thread(build_mission, result)
+        mission = await asyncio.to_thread(
+            build_mission, result, autopilot=request.autopilot,
+            altitude_frame=request.altitude_frame, end=request.end)
+        live = LiveUpload(id=uuid.uuid4().hex, job_id=job.id, endpoint=request.endpoint)
+        self._live[live.id] = live
+        while len(self._live) > self.KEEP_FINISHED:
+            oldest = next(iter(self._live.values()))
+            if oldest.record is None:
+                break
+            self._live.popitem(last=False)
+        live.task = asyncio.create_task(self._transfer(live, job, request, mission, forced))
+        return live
+
+    async def upload(self, job: JobRecord, request: UploadRequest) -> UploadRecord:
+        """Start an upload and wait for its outcome (raises UploadFailedError when it failed)."""
+        live = await self.start(job, request)
+        assert live.task is not None
+        await live.task
+        assert live.record is not None
+        if live.record.status != "succeeded":
+            raise UploadFailedError(upload_document(live.record),
+                                    TransferError(live.record.error or "the upload failed"))
+        return live.record
+
+    def get(self, upload_id: str) -> LiveUpload | None:
+        return self._live.get(upload_id)
+
+    def subscribe(self, live: LiveUpload) -> asyncio.Queue[UploadStatus]:
+        queue: asyncio.Queue[UploadStatus] = asyncio.Queue(maxsize=256)
+        live.subscribers.add(queue)
+        return queue
+
+    def unsubscribe(self, live: LiveUpload, queue: asyncio.Queue[UploadStatus]) -> None:
+        live.subscribers.discard(queue)
+
+    def _publish(self, live: LiveUpload) -> None:
+        status = live.status()
+        for queue in list(live.subscribers):
+            with contextlib.suppress(asyncio.QueueFull):   # a slow reader skips a step
+                queue.put_nowait(status)
+
+    async def _transfer(self, live: LiveUpload, job: JobRecord, request: UploadRequest,
+                        mission: Any, forced: list[str]) -> None:
+        loop = asyncio.get_running_loop()
+
+        def progress(report: TransferProgress) -> None:   # on the transfer's thread
+            def publish() -> None:
+                live.progress = report
+                self._publish(live)
+            loop.call_soon_threadsafe(publish)
+
         key = parse_endpoint(request.endpoint).key  # one transfer at a time per peer
         lock = self._locks.setdefault(key, asyncio.Lock())
         started = time.monotonic()
+        error: GcsPlannerError | None = None
+        outcome: Any = None
         async with self._slots, lock:
             try:
-                outcome = await asyncio.to_thread(self._run, request, mission)
-                error: GcsPlannerError | None = None
+                outcome = await asyncio.to_thread(self._run, request, mission, progress)
             except GcsPlannerError as exc:
-                outcome, error = None, exc
+                error = exc
+            except Exception as exc:   # recorded, never lost with the task
+                log.exception("upload %s crashed", live.id)
+                error = TransferError(f"the upload crashed: {exc}")
         record = UploadRecord(
-            id=uuid.uuid4().hex, job_id=job.id, created_at=time.time(),
+            id=live.id, job_id=job.id, created_at=time.time(),
             endpoint=request.endpoint, verify=request.verify,
             status="succeeded" if error is None else "failed",
             elapsed_s=round(time.monotonic() - started, 3),
             forced=bool(forced), forced_reasons=forced,
             **{"items": len(mission.items),
-               **(_outcome_fields(outcome, request) if outcome is not None
+               **(_outcome_fields(outcome, request) if error is None
                   else _error_fields(error, request))},
         )
         await self.store.add_upload(record)
+        live.record = record
+        self._publish(live)
         if self.metrics is not None:
             self.metrics.upload(record.status, record.ack)
         log.info("upload %s to %s %s", record.id, record.endpoint, record.status,
                  extra={"job_id": job.id, "status": record.status, "ack": record.ack,
                         "duration_s": record.elapsed_s})
-        if error is not None:
-            raise UploadFailedError(upload_document(record), error)
-        return record
 
-    def _run(self, request: UploadRequest, mission: Any) -> Any:
+    def _run(self, request: UploadRequest, mission: Any,
+             progress: Callable[[TransferProgress], None]) -> Any:
         from gcs_planner.mavlink import upload_mission
+        from gcs_planner.mavlink.client import MAX_HOME_DISTANCE_M
 
+        limit = request.max_home_distance_m
         return upload_mission(
-            request.endpoint, mission, verify=request.verify,
+            request.endpoint, mission, verify=request.verify, on_failure=request.on_failure,
+            force_home=request.force_home, progress=progress,
+            max_home_distance_m=MAX_HOME_DISTANCE_M if limit is None else limit,
             timeout_s=request.timeout_s or self.settings.upload_timeout_s,
-        )
+            stall_timeout_s=request.stall_timeout_s)
 
 
 def _outcome_fields(outcome: Any, request: UploadRequest) -> dict[str, Any]:

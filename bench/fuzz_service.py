@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
             plan_function="api_fakes:fake_plan", workers=1, max_queue=8, worker_nice=0,
             # the committed example scenarios fit, so the stateful phase starts from real jobs
             max_generations=200, max_waypoints=20, max_population=20, max_threats=40,
-            upload_allow=f"127.0.0.1:{mock_port}", upload_timeout_s=0.3, upload_retries=1,
+            upload_allow=f"127.0.0.1:{mock_port}", upload_timeout_s=0.3,
         )
         service.start()
         try:

@@ -7,7 +7,7 @@ import json
 import logging
 from collections import OrderedDict
 from collections.abc import AsyncIterator
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 from urllib.parse import quote
 
 from fastapi import APIRouter, Header, Path, Query, Request, Response
@@ -21,7 +21,7 @@ from api.errors import (
     JobNotFoundError,
     JobNotReadyError,
     QueueFullError,
-    UploadFailedError,
+    UploadNotFoundError,
     issue,
     loc_of,
 )
@@ -39,6 +39,7 @@ from api.models import (
     UploadResult,
 )
 from api.store import JobRecord
+from api.uploads import UploadStatus
 from api.validation import (
     GEOJSON_MEDIA_TYPE,
     JSON_MEDIA_TYPE,
@@ -372,8 +373,17 @@ FormatQuery = Annotated[MissionFormat, Query(
                 "wpl (QGC WPL 110 text), geojson (path and threat circles), kml.")]
 
 
+AutopilotQuery = Annotated[Literal["ardupilot", "px4"] | None, Query(
+    description="Mission flavour (default: the scenario's mission.autopilot).")]
+FrameQuery = Annotated[Literal["amsl", "relative", "terrain"] | None, Query(
+    description="Altitude frame (default: the scenario's mission.altitude_frame).")]
+EndQuery = Annotated[Literal["rtl", "land", "none"] | None, Query(
+    description="What the mission ends with (default: the scenario's mission.end).")]
+
+
 async def _mission(request: Request, job_id: str, manager: ManagerDep,
-                   format: MissionFormat) -> Response:
+                   format: MissionFormat, choices: dict[str, str | None] | None = None
+                   ) -> Response:
     job_id_var.set(job_id)
     record, _ = await manager.get(job_id)
     if record.result is None:
@@ -389,7 +399,7 @@ async def _mission(request: Request, job_id: str, manager: ManagerDep,
         terrain_files = request.app.state.settings.terrain_files
         result = PlanResult.from_dict(result_doc, terrain_files=terrain_files)
         reasons = upload_refusal(result)
-        text = export_mission(build_mission(result), format)
+        text = export_mission(build_mission(result, **(choices or {})), format)
         return annotate_export(text, format, reasons).encode(), reasons
 
     body, reasons = await asyncio.to_thread(export)
@@ -422,9 +432,12 @@ async def _mission(request: Request, job_id: str, manager: ManagerDep,
     },
 )
 async def plan_mission(request: Request, job_id: JobId, manager: ManagerDep,
-                       format: FormatQuery = "items") -> Response:
-    """The job's mission as a download. Conditional on If-None-Match."""
-    return await _mission(request, job_id, manager, format)
+                       format: FormatQuery = "items", autopilot: AutopilotQuery = None,
+                       altitude_frame: FrameQuery = None, end: EndQuery = None) -> Response:
+    """The job's mission as a download, in the flavour, altitude frame and ending chosen here
+    (the scenario's by default). Conditional on If-None-Match."""
+    return await _mission(request, job_id, manager, format,
+                          {"autopilot": autopilot, "altitude_frame": altitude_frame, "end": end})
 
 
 @router.head(
@@ -435,8 +448,10 @@ async def plan_mission(request: Request, job_id: JobId, manager: ManagerDep,
                409: {"description": "The job has no result (yet)."}},
 )
 async def head_plan_mission(request: Request, job_id: JobId, manager: ManagerDep,
-                            format: FormatQuery = "items") -> Response:
-    return await _mission(request, job_id, manager, format)
+                            format: FormatQuery = "items", autopilot: AutopilotQuery = None,
+                            altitude_frame: FrameQuery = None, end: EndQuery = None) -> Response:
+    return await _mission(request, job_id, manager, format,
+                          {"autopilot": autopilot, "altitude_frame": altitude_frame, "end": end})
 
 
 _UPLOAD_BODY = {
@@ -462,30 +477,32 @@ def parse_upload(raw: bytes) -> UploadRequest:
 
 
 @router.post(
-    "/plan/{job_id}/upload", response_model=UploadResult, operation_id="upload_plan",
-    summary="Upload the job's mission", openapi_extra=_UPLOAD_BODY,
+    "/plan/{job_id}/upload", status_code=202, response_model=UploadStatus,
+    operation_id="upload_plan", summary="Start an upload of the job's mission",
+    openapi_extra=_UPLOAD_BODY,
     responses={
-        200: {"description": "The vehicle accepted the mission (and it read back equal)."},
+        202: {"description": "Started: `id` names the upload, `Location` where to follow it "
+                             "(GET, and its `/events` as Server-Sent Events). A request "
+                             "repeated with the same Idempotency-Key answers the same upload.",
+              "headers": {"Location": {"schema": {"type": "string"},
+                                       "description": "/plan/{job_id}/uploads/{id}"}}},
         **_AUTH,
         403: {"description": "The endpoint is not in the allow-list (GCS_UPLOAD_ALLOW)."},
         **_NOT_FOUND,
         409: {"description": "The job has no result (yet), a request with this "
-                             "Idempotency-Key is still running, or the result is not flyable "
-                             "(SPEC §3) or gives no geo origin and `force` is not set: `detail` "
-                             "names what fails (which zone, which clearance, where), "
-                             "`unflyable_reasons` lists every reason."},
+                             "Idempotency-Key is still running, the mission cannot be built, "
+                             "or the result is not flyable (SPEC §3) or gives no geo origin "
+                             "and `force` is not set: `detail` names what fails (which zone, "
+                             "which clearance, where), `unflyable_reasons` lists every reason."},
         **_BODY, **_INVALID,
-        502: {"description": "The vehicle refused the mission or the link failed; `upload` is "
-                             "the recorded outcome."},
-        504: {"description": "The vehicle stopped answering; `upload` is the recorded "
-                             "outcome."},
     },
 )
 async def upload_plan(request: Request, job_id: JobId, manager: ManagerDep,
                       uploader: UploaderDep, store: StoreDep, settings: SettingsDep,
                       idempotency_key: IdempotencyKey = None) -> Any:
-    """Upload the job's mission over MAVLink (SPEC §5), optionally verified by reading it back,
-    and record the outcome. Runs off the event loop; one upload per endpoint at a time."""
+    """Start uploading the job's mission over MAVLink (SPEC §5), optionally verified by reading
+    it back, as an operation: 202 with its id at once; the transfer runs off the event loop,
+    one per endpoint at a time, and its outcome is recorded (GET /plan/{id}/uploads)."""
     job_id_var.set(job_id)
     check_media_type(request.headers.get("content-type"), (JSON_MEDIA_TYPE,))
     body = parse_upload(await request.body())
@@ -495,33 +512,108 @@ async def upload_plan(request: Request, job_id: JobId, manager: ManagerDep,
     keys = Idempotency(store, settings)
     known = await keys.begin(scope, idempotency_key, body.model_dump(mode="json"))
     if known is not None and known.resource is not None:
-        recorded = next((u for u in await store.list_uploads(job_id)
-                         if u.id == known.resource), None)
-        if recorded is not None:
-            return _upload_replay(UploadResult.of(recorded), known.status or 200)
+        return await _upload_status_response(job_id, known.resource, uploader, store)
     try:
-        outcome = await uploader.upload(record, body)
-    except UploadFailedError as exc:
-        from api.errors import status_for
-
-        await keys.done(scope, idempotency_key, exc.record["id"], status_for(exc.cause))
-        raise
+        live = await uploader.start(record, body)
     except BaseException:
         await keys.abandon(scope, idempotency_key)
         raise
-    await keys.done(scope, idempotency_key, outcome.id, 200)
-    return UploadResult.of(outcome)
+    await keys.done(scope, idempotency_key, live.id, 202)
+    return _status_response(live.status(), 202)
 
 
-def _upload_replay(upload: UploadResult, status: int) -> Response:
-    from api.errors import problem
+def _status_response(status: UploadStatus, code: int) -> Response:
+    location = f"/plan/{status.job_id}/uploads/{status.id}"
+    return Response(status.model_dump_json(), status_code=code, media_type="application/json",
+                    headers={"Location": location, "Cache-Control": "no-store"})
 
-    if status == 200:
-        return Response(upload.model_dump_json(), media_type="application/json",
-                        headers={"Idempotent-Replayed": "true"})
-    return problem(status, upload.error or "the upload failed",
-                   headers={"Idempotent-Replayed": "true"},
-                   extra={"upload": upload.model_dump(mode="json")})
+
+async def _upload_status(job_id: str, upload_id: str, uploader: Any, store: Any
+                         ) -> UploadStatus:
+    live = uploader.get(upload_id)
+    if live is not None and live.job_id == job_id:
+        status: UploadStatus = live.status()
+        return status
+    recorded = next((u for u in await store.list_uploads(job_id) if u.id == upload_id), None)
+    if recorded is None:
+        raise UploadNotFoundError(job_id, upload_id)
+    result = UploadResult.of(recorded)
+    return UploadStatus(id=upload_id, job_id=job_id, endpoint=result.endpoint,
+                        status=result.status, upload=result)
+
+
+async def _upload_status_response(job_id: str, upload_id: str, uploader: Any,
+                                  store: Any) -> Response:
+    status = await _upload_status(job_id, upload_id, uploader, store)
+    return _status_response(status, 202)
+
+
+UploadId = Annotated[str, Path(description="The upload's id, as POST /plan/{id}/upload "
+                                           "answered it.", max_length=64)]
+
+
+@router.get(
+    "/plan/{job_id}/uploads/{upload_id}", response_model=UploadStatus,
+    operation_id="plan_upload", summary="An upload: running (with progress) or its outcome",
+    responses={**_AUTH, **_NOT_FOUND},
+)
+async def plan_upload(job_id: JobId, upload_id: UploadId, manager: ManagerDep,
+                      uploader: UploaderDep, store: StoreDep) -> Response:
+    job_id_var.set(job_id)
+    await manager.get(job_id)
+    status = await _upload_status(job_id, upload_id, uploader, store)
+    return _status_response(status, 200)
+
+
+@router.get(
+    "/plan/{job_id}/uploads/{upload_id}/events", response_class=EventStream,
+    operation_id="plan_upload_events", summary="Follow an upload (SSE)",
+    responses={
+        200: {"description": "`text/event-stream`: a `status` event at once (UploadStatus), "
+                             "a `progress` event per step (UploadStatus), and `end` with the "
+                             "recorded outcome; a finished upload answers `status` and `end`.",
+              "content": {"text/event-stream": {"schema": {"type": "string"}}}},
+        **_AUTH, **_NOT_FOUND,
+    },
+)
+async def plan_upload_events(job_id: JobId, upload_id: UploadId, manager: ManagerDep,
+                             uploader: UploaderDep, store: StoreDep) -> EventStream:
+    job_id_var.set(job_id)
+    await manager.get(job_id)
+    live = uploader.get(upload_id)
+    queue = uploader.subscribe(live) if live is not None and live.job_id == job_id else None
+    try:
+        first = await _upload_status(job_id, upload_id, uploader, store)
+    except BaseException:
+        if queue is not None and live is not None:
+            uploader.unsubscribe(live, queue)
+        raise
+
+    def event(kind: str, status: UploadStatus) -> ServerSentEvent:
+        return ServerSentEvent(event=kind, data=status.model_dump_json())
+
+    async def stream() -> AsyncIterator[ServerSentEvent]:
+        try:
+            yield event("status", first)
+            if first.status != "running" or queue is None:
+                yield event("end", first)
+                return
+            while not manager.closing.is_set():
+                try:
+                    status = await asyncio.wait_for(queue.get(), 1.0)
+                except TimeoutError:
+                    continue
+                if status.status != "running":
+                    yield event("end", status)
+                    return
+                yield event("progress", status)
+            yield event("end", await _upload_status(job_id, upload_id, uploader, store))
+        finally:
+            if queue is not None and live is not None:
+                uploader.unsubscribe(live, queue)
+
+    return EventStream(stream(), ping=SSE_PING_S,
+                       headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"})
 
 
 @router.get("/plan/{job_id}/uploads", response_model=UploadList, operation_id="plan_uploads",

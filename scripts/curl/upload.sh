@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Usage: upload.sh ID ENDPOINT [--no-verify] [--force]
 # Upload a finished job's mission over MAVLink (e.g. ENDPOINT udpout:127.0.0.1:14550), read it
-# back and compare unless --no-verify, and print the recorded outcome. Exit 0 when the vehicle
-# accepted (and the read-back matched). A result that is not flyable (or has no geo origin) is
+# back and compare unless --no-verify, follow the upload (an operation) to its end and print the
+# recorded outcome. Exit 0 when the vehicle accepted (and the read-back matched). A result that is not flyable (or has no geo origin) is
 # refused (HTTP 409 naming what fails, exit 3) unless --force. Environment: GCS_URL, GCS_API_KEY.
 set -euo pipefail
 . "$(dirname "$0")/common.sh"
@@ -26,8 +26,16 @@ case $status in
       exit 3
     fi
     fail ;;
-  200|502|504)
-    json '(lambda d: "upload %s %s: %s, %d items, %s%s%s" % (d["id"], d["status"], d["ack"] or "no ACK", d["items"], {True: "verified", False: "NOT verified", None: "not verified (not asked)"}[d["verified"]], ("\nerror: " + d["error"] + ("  (the vehicle may hold a partial mission)" if d["partial"] else "")) if d["error"] else "", "".join("\nforced although: " + r for r in d.get("forced_reasons") or [])))(d.get("upload", d))' < "$body_file"
-    [ "$status" = 200 ] ;;
+  202) ;;
   *) fail ;;
 esac
+# the upload runs as an operation: follow it until it has an outcome (a radio link may take a
+# while; the uploader gives up by itself on a stall or its deadline)
+upload_id=$(json 'd["id"]' < "$body_file")
+while [ "$(json 'd["status"]' < "$body_file")" = running ]; do
+  sleep 0.2
+  request GET "/plan/$id/uploads/$upload_id"
+  [ "$status" = 200 ] || fail
+done
+json '(lambda d: "upload %s %s: %s, %d items, %s%s%s" % (d["id"], d["status"], d["ack"] or "no ACK", d["items"], {True: "verified", False: "NOT verified", None: "not verified (not asked)"}[d["verified"]], ("\nerror: " + d["error"] + ("  (the vehicle may hold a partial mission)" if d["partial"] else "")) if d["error"] else "", "".join("\nforced although: " + r for r in d.get("forced_reasons") or [])))(d["upload"])' < "$body_file"
+[ "$(json 'd["status"]' < "$body_file")" = succeeded ]

@@ -128,3 +128,19 @@ class ServiceProcess:
         except ProcessLookupError:
             return True
         return False
+
+
+def finished_upload(client: Any, started: Any, timeout: float = 60.0) -> dict[str, Any]:
+    """Follow an upload that POST /plan/{id}/upload started (202) to its end (a liveness bound,
+    not a timing assertion): the recorded outcome."""
+    assert started.status_code == 202, started.text
+    doc = started.json()
+    url = f"/plan/{doc['job_id']}/uploads/{doc['id']}"
+    assert started.headers["location"] == url
+
+    def done() -> Any:
+        status = client.get(url).json()
+        return status if status["status"] != "running" else None
+    final = wait_until(done, timeout, what=f"upload {doc['id']} to end")
+    assert final["upload"]["id"] == doc["id"]
+    return dict(final["upload"])

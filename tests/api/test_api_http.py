@@ -12,7 +12,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
-from api_helpers import TestClient, small_scenario, wait_until
+from api_helpers import TestClient, finished_upload, small_scenario, wait_until
 
 from api.logs import JsonLines, request_id_var
 from api.main import create_app
@@ -198,11 +198,13 @@ def test_the_same_idempotency_key_replays_an_upload_instead_of_repeating_it(
     job_id = finished_job(client)
     # the fake planner's result is not flyable: forced, as the transfer is what is tested here
     body = {"endpoint": "udpout:127.0.0.1:9", "verify": False, "timeout_s": 0.05,
-            "retries": 0, "force": True}
+            "force": True}
     first = post_json(client, f"/plan/{job_id}/upload", body, **{"Idempotency-Key": "u-1"})
     again = post_json(client, f"/plan/{job_id}/upload", body, **{"Idempotency-Key": "u-1"})
-    assert first.status_code == again.status_code and first.status_code in (502, 504)
-    assert first.json()["upload"]["id"] == again.json()["upload"]["id"]
+    assert first.status_code == again.status_code == 202
+    assert first.json()["id"] == again.json()["id"]
+    outcome = finished_upload(client, first)
+    assert outcome["status"] == "failed" and "no autopilot heartbeat" in outcome["error"]
     assert len(client.get(f"/plan/{job_id}/uploads").json()["uploads"]) == 1
 
 

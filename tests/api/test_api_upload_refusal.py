@@ -10,7 +10,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
-from api_helpers import TestClient, wait_until
+from api_helpers import TestClient, finished_upload, wait_until
 
 from api.main import create_app
 from api.settings import Settings
@@ -95,10 +95,8 @@ def test_a_result_that_is_not_flyable_is_refused_with_409_naming_the_zone_and_cl
 def test_a_forced_upload_goes_through_and_is_recorded_as_forced(
         client: Any, walled: dict[str, Any]) -> None:
     with MockAutopilot(flavour="ardupilot") as mock:
-        response = upload(client, walled["id"], mock.endpoint, force=True)
+        doc = finished_upload(client, upload(client, walled["id"], mock.endpoint, force=True))
         held = mock.mission()
-    assert response.status_code == 200, response.text
-    doc = response.json()
     assert doc["status"] == "succeeded" and doc["verified"] is True
     assert doc["forced"] is True
     assert any("kill zone 0 (cylinder" in r for r in doc["forced_reasons"])
@@ -111,11 +109,10 @@ def test_a_flyable_result_uploads_without_force_and_is_not_marked_forced(
         client: Any, open_job: dict[str, Any]) -> None:
     assert open_job["result"]["flyable"] is True, open_job["result"]["unflyable_reasons"]
     with MockAutopilot(flavour="ardupilot") as mock:
-        response = upload(client, open_job["id"], mock.endpoint)
+        doc = finished_upload(client, upload(client, open_job["id"], mock.endpoint))
         held = mock.mission()
-    assert response.status_code == 200, response.text
-    assert response.json()["forced"] is False and response.json()["forced_reasons"] == []
-    assert len(held) == response.json()["items"]
+    assert doc["forced"] is False and doc["forced_reasons"] == []
+    assert len(held) == doc["items"]
 
 
 def test_a_scenario_without_a_geo_origin_is_refused_too(client: Any) -> None:
