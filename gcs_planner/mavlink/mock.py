@@ -411,10 +411,14 @@ class MockAutopilot:
 
     def _on_partial(self, start: int, end: int, mission_type: int, now: float) -> None:
         """ArduPilot rewrites items start..end of its mission (in SITL: requests each, acks
-        ACCEPTED after the last; an end of -1 or past the mission is MAV_MISSION_ERROR). PX4
-        takes no partial writes."""
+        ACCEPTED after the last; an end of -1 or past the mission is MAV_MISSION_ERROR; one that
+        comes while a transfer is being received is MAV_MISSION_DENIED). PX4 takes no partial
+        writes."""
         if self.flavour != "ardupilot":
             self._ack(int(mavlink.MAV_MISSION_UNSUPPORTED), mission_type, now)
+            return
+        if self._receiving is not None:   # "someone is already uploading a mission"
+            self._ack(int(mavlink.MAV_MISSION_DENIED), mission_type, now)
             return
         stored = self._missions.get(mission_type, [])
         if not 0 <= start <= end < len(stored):

@@ -25,6 +25,7 @@ from gcs_planner.errors import TransferError, TransferRejected, TransferTimeout
 from gcs_planner.mavlink.link import GCS_COMPONENT, GCS_SYSTEM, Clock, Link
 from gcs_planner.mavlink.wire import (
     MAV_MISSION_ACCEPTED,
+    MAV_MISSION_DENIED,
     MAV_MISSION_ERROR,
     MAV_MISSION_INVALID_SEQUENCE,
     MAV_MISSION_OPERATION_CANCELLED,
@@ -586,6 +587,12 @@ class UploadOperation(Operation):
             self.stats.nonfatal_acks += 1
             self.fast_resend()
             return
+        if code == MAV_MISSION_DENIED and self.partial_writes and (
+                self.step is not UploadStep.SEND_COUNT):
+            # a repeated partial write while the vehicle takes the first (a late or resent
+            # copy): ArduPilot denies that one and goes on with the first
+            self.stats.nonfatal_acks += 1
+            return
         if code == MAV_MISSION_OPERATION_CANCELLED:
             self.stats.nonfatal_acks += 1
             self.cancelled += 1
@@ -646,7 +653,8 @@ class UploadOperation(Operation):
         self.send_partial_list()
 
     def send_partial_list(self) -> None:
-        self.send_control(write_partial_message(self.target.system, self.target.component,
+        # one copy: ArduPilot denies a partial write that comes while one is being received
+        self.send(write_partial_message(self.target.system, self.target.component,
                                         self.partial_from, self.count - 1, self.mission_type))
         self.arm()
 

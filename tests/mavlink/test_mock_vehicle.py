@@ -131,7 +131,7 @@ def test_ardupilot_appends_an_item_0_sent_to_an_empty_mission_after_its_home_slo
 
 def test_ardupilot_rewrites_part_of_its_mission_on_a_partial_write_as_sitl_does() -> None:
     """In SITL: MISSION_WRITE_PARTIAL_LIST(3, 5) draws requests for 3, 4, 5 and ACCEPTED; an end
-    of -1 draws MAV_MISSION_ERROR."""
+    of -1 draws MAV_MISSION_ERROR; a second copy right after the first, MAV_MISSION_DENIED."""
     from gcs_planner.mavlink.wire import write_partial_message
 
     mock = MockAutopilot(flavour="ardupilot")
@@ -144,3 +144,8 @@ def test_ardupilot_rewrites_part_of_its_mission_on_a_partial_write_as_sitl_does(
     mock._handle(from_gcs(write_partial_message(1, 1, 3, -1, 0)), 0.02)
     assert replies(mock) == [ERROR]
     assert len(mock.mission()) == 5
+    # a second copy while the first is being received is denied, and the first goes on
+    mock._handle(from_gcs(write_partial_message(1, 1, 3, 4, 0)), 0.03)
+    mock._handle(from_gcs(write_partial_message(1, 1, 3, 4, 0)), 0.031)
+    denied = ("MISSION_ACK", int(mavlink.MAV_MISSION_DENIED))
+    assert replies(mock) == [("MISSION_REQUEST", 3), denied]
