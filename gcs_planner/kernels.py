@@ -42,6 +42,8 @@ FloatArray = NDArray[np.float64]
 ENABLED = os.environ.get("GCS_PLANNER_KERNELS", "numba").lower() != "numpy"
 
 SHEKEL, GRID, FLAT = 0, 1, 2
+#: points per block of the Shekel sum (rows that stay in the first-level cache)
+SHEKEL_BLOCK = 64
 #: Floor on d^4 in eq. (5), as evaluation._MIN_D4.
 MIN_D4 = 1e-24
 #: JADE constants of SPEC §2.8, as separate_jade's.
@@ -176,19 +178,29 @@ def point_heights(kind: int, tsc: FloatArray, ttab: FloatArray, txs: FloatArray,
                   out: FloatArray) -> None:  # pragma: no cover - compiled
     """map(x, y) under points (m, 3) into ``out`` (m,), clamped into a grid's extent as
     Terrain.height_clamped. Eq. (26) adds each point's terms in the peaks' order (no
-    reassociation: the same sum on every CPU)."""
+    reassociation: the same sum on every CPU), peak by peak over blocks of points copied into
+    contiguous rows, a loop the compiler vectorises over the points."""
     m = pts.shape[0]
     if kind == SHEKEL:
         a1, a2, c = ttab[0], ttab[1], ttab[2]
         scale, offset = tsc[0], tsc[1]
-        for i in range(m):
-            x, y = pts[i, 0], pts[i, 1]
-            total = 0.0
+        xs = np.empty(SHEKEL_BLOCK)
+        ys = np.empty(SHEKEL_BLOCK)
+        acc = np.empty(SHEKEL_BLOCK)
+        for first in range(0, m, SHEKEL_BLOCK):
+            n = min(SHEKEL_BLOCK, m - first)
+            for j in range(n):
+                xs[j] = pts[first + j, 0]
+                ys[j] = pts[first + j, 1]
+                acc[j] = 0.0
             for k in range(a1.shape[0]):
-                dx = x - a1[k]
-                dy = y - a2[k]
-                total += scale / (dx * dx + dy * dy + c[k])
-            out[i] = total + offset
+                ak, bk, ck = a1[k], a2[k], c[k]
+                for j in range(n):
+                    dx = xs[j] - ak
+                    dy = ys[j] - bk
+                    acc[j] += scale / (dx * dx + dy * dy + ck)
+            for j in range(n):
+                out[first + j] = acc[j] + offset
     elif kind == GRID:
         nx, ny = txs.shape[0], tys.shape[0]
         for i in range(m):
