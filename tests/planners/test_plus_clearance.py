@@ -13,6 +13,7 @@ from gcs_planner.evaluation import Problem
 from gcs_planner.planners.plus.geometry import Clearances, chords_clear, shortcut
 from gcs_planner.planners.plus.lattice import build_lattice, cheapest_paths
 from gcs_planner.scenario import Scenario
+from gcs_planner.verification import verify_paths
 
 
 def flat(**extra: Any) -> Scenario:
@@ -62,6 +63,44 @@ def test_a_chord_from_the_start_must_climb_faster_than_the_ramp() -> None:
     shallow, steep = np.array([[1.4, 5.0, 0.18]]), np.array([[1.3, 5.0, 0.18]])  # 0.45, 0.6
     assert not chords_clear(problem, start, shallow, keep)[0]
     assert chords_clear(problem, start, steep, keep)[0]
+
+
+def cliff(**extra: Any) -> Scenario:
+    """Flat ground at 0 up to x = 6, a cliff rising 0.9 over one 0.1 cell to x = 6.1 (slope 9,
+    far beyond the slope limit), flat again behind it."""
+    xs = np.arange(0.0, 10.01, 0.1)
+    heights = np.where(xs >= 6.1, 0.9, 0.0)[None, :].repeat(len(xs), axis=0)
+    doc: dict[str, Any] = {
+        "bounds": {"x": [0, 10], "y": [0, 10], "z": [0, 1.5]},
+        "terrain": {"kind": "grid", "origin": [0.0, 0.0], "spacing": [0.1, 0.1],
+                    "heights": heights.tolist()},
+        "start": [1.0, 5.0], "goal": [9.0, 5.0],
+        "limits": {"clearance": {"terrain": 0.1, "zones": 0.05}},
+        **extra,
+    }
+    return Scenario.from_dict(doc)
+
+
+def test_over_a_grid_a_chord_leaves_the_start_by_the_slope_of_the_ground_it_crosses() -> None:
+    # the map's steepest slope (9) says nothing of the flat ground by the start: a chord that
+    # climbs out of the ramp there at 0.8 is clear, as the dense check finds it
+    problem = Problem.from_scenario(cliff())
+    keep = Clearances.of(problem, zone=0.01, terrain=0.02)
+    start = problem.start[None]
+    climb = np.array([[1.25, 5.0, 0.2]])
+    assert chords_clear(problem, start, climb, keep)[0]
+    assert verify_paths(problem, np.vstack([start, climb])[None])[0]
+
+
+@pytest.mark.parametrize(("z", "clear"), [(1.2, False), (1.3, True)])
+def test_over_a_grid_a_chord_by_a_cliff_keeps_the_clearance_plus_the_cliffs_rise(
+        z: float, clear: bool) -> None:
+    # by the cliff the ground may rise 9 x 0.05 / 2 = 0.225 between samples 0.05 apart: the
+    # chord keeps 0.1 + 0.02 + 0.225 above the top (0.9)
+    problem = Problem.from_scenario(cliff())
+    keep = Clearances.of(problem, zone=0.01, terrain=0.02)
+    a, b = np.array([[4.0, 3.0, z]]), np.array([[8.0, 3.0, z]])
+    assert chords_clear(problem, a, b, keep).tolist() == [clear]
 
 
 def test_the_shortcut_keeps_every_clearance_by_the_brute_force_sampler() -> None:

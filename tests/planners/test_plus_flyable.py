@@ -18,10 +18,11 @@ from gcs_planner.scenario import Scenario
 
 PLUS = "separate-jade-plus"
 #: the paper's scenarios with the default limits (60 deg, default clearance), SPEC §8's flank-*,
-#: the crowded ends, and the walls made of many zones (cups of stacked balls, rings of cylinders)
+#: the crowded ends, the walls made of many zones (cups of stacked balls, rings of cylinders)
+#: and a DEM (a real valley whose steepest slope exceeds the slope limit)
 SCENARIOS = ["paper-7", "paper-15", "paper-30", "paper-60", "paper-120", "flank-30", "flank-60",
              "flank-120", "crowded-start", "crowded-goal", "wall-cup-start", "wall-ring-goal",
-             "wall-both-ends", "vias"]
+             "wall-both-ends", "vias", "dem-valley"]
 SEEDS = (1, 2)
 #: what the 1e-3 samples may miss between them: a zone's distance changes by at most the half
 #: step, the terrain's height above the ramp by at most the curvature's K step^2 / 8

@@ -4,14 +4,14 @@ and the smoothing pass of separate-jade-plus."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 from gcs_planner.evaluation import Problem, turn_violated
 from gcs_planner.geometry import segments_clear_of_zones
-from gcs_planner.verification import terrain_resolution
+from gcs_planner.verification import Resolution, terrain_resolution
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -39,6 +39,27 @@ class Clearances:
     slope_lo: float
     slope_hi: float
     turn_rad: float
+    #: the terrain's roughness bound: over a grid (a DEM) the bend at a sample comes from the
+    #: slope of the cells around it, not from the map's steepest (which on a real DEM exceeds
+    #: the slope limit, so that no chord could leave an end on the ground)
+    resolution: Resolution | None = field(default=None, compare=False, repr=False)
+
+    def bend_at(self, points: FloatArray, direction: FloatArray, fine: BoolArray) -> FloatArray:
+        """How far the terrain may rise between the samples ``points`` (n, 3) of chords running
+        along ``direction`` (n, 2, unit horizontal) and their neighbours, ``fine`` (n,) for the
+        samples every ``fine_step`` near an end on the ground (else every ``step``, at most)."""
+        res = self.resolution
+        constant = np.where(fine, self.fine_bend, self.bend)
+        if res is None or res.cells is None:
+            return constant
+        # grid: the slope bound of the pieces either side of each sample, along the chord
+        step = np.where(fine, self.fine_step, self.step)
+        back, ahead = points.copy(), points.copy()
+        back[:, :2] -= direction * step[:, None]
+        ahead[:, :2] += direction * step[:, None]
+        slope = np.maximum(res.slope_between(back, points), res.slope_between(points, ahead))
+        out: FloatArray = np.minimum(constant, slope * step / 2.0)
+        return out
 
     @classmethod
     def of(cls, problem: Problem, *, zone: float, terrain: float, step: float = 0.05,
@@ -55,7 +76,8 @@ class Clearances:
         fine = step / 5.0
         return cls(problem.zone_margin + zone, terrain, step, bend(step), ramp, fine,
                    bend(fine), 0.3, problem.slope_lo * slope_share,
-                   problem.slope_hi * slope_share, problem.max_turn_rad * turn_share)
+                   problem.slope_hi * slope_share, problem.max_turn_rad * turn_share,
+                   resolution=res if res.cells is not None else None)
 
 
 def chords_clear(problem: Problem, a: FloatArray, b: FloatArray, keep: Clearances, *,
@@ -108,7 +130,13 @@ def _terrain_clear(problem: Problem, a: FloatArray, b: FloatArray, h: FloatArray
     s = t * h[:, None]
     near = (on_ground[:, :1] & (s < keep.takeoff)) | (on_ground[:, 1:]
                                                        & ((h[:, None] - s) < keep.takeoff))
-    need = np.where(near, 0.0, keep.terrain + keep.bend)
+    if keep.resolution is None:
+        bend: FloatArray | float = keep.bend
+    else:
+        direction = _directions(a, b, h)
+        bend = keep.bend_at(pts.reshape(-1, 3), np.repeat(direction, pts.shape[1], axis=0),
+                            np.zeros(pts.shape[0] * pts.shape[1], dtype=bool)).reshape(t.shape)
+    need = np.where(near, 0.0, keep.terrain + bend)
     inner = np.all(~used | (clearance > need), axis=1)
     ends_ok = np.all(on_ground | (end_clear > keep.terrain), axis=1)
     out: BoolArray = inner & ends_ok
@@ -160,13 +188,23 @@ def _clearance_kept(problem: Problem, a: FloatArray, b: FloatArray, h: FloatArra
     # where its ramp meets the full clearance (near one anchor alone it is convex)
     big_t = problem.terrain_clearance
     kink = (required > big_t - 2.0 * keep.ramp) & (required < big_t)
-    need = required + np.where(
-        is_fine, keep.fine_bend + np.where(kink, keep.ramp * keep.fine_step / keep.step, 0.0),
-        keep.bend + np.where(kink, keep.ramp, 0.0) + keep.terrain)
+    if keep.resolution is None:
+        bend: FloatArray = np.where(is_fine, keep.fine_bend, keep.bend)
+    else:
+        bend = keep.bend_at(pts, _directions(a, b, h)[owner], is_fine)
+    need = required + bend + np.where(
+        is_fine, np.where(kink, keep.ramp * keep.fine_step / keep.step, 0.0),
+        np.where(kink, keep.ramp, 0.0) + keep.terrain)
     failed = np.bincount(owner[clearance <= need], minlength=n) > 0
     end_need = problem.required_clearance(ends) + keep.terrain
     ends_ok = np.all(on_ground | (end_clear > end_need), axis=1)
     out: BoolArray = ~failed & ends_ok
+    return out
+
+
+def _directions(a: FloatArray, b: FloatArray, h: FloatArray) -> FloatArray:
+    """The unit horizontal direction of each chord a -> b (n, 3) of horizontal length h."""
+    out: FloatArray = (b[:, :2] - a[:, :2]) / np.where(h > 0, h, 1.0)[:, None]
     return out
 
 
