@@ -36,7 +36,7 @@ from api.errors import (
     ServiceUnavailableError,
 )
 from api.jobs import JobEvent, JobManager, LiveJob
-from api.models import ACTIVE_STATES, FINAL_STATES
+from api.records import ACTIVE_STATES, FINAL_STATES
 from api.store import AsyncStore, JobRecord, JobStore
 from api.store_postgres import CHANNEL, Claim, Recovered
 from gcs_planner.scenario import Scenario

@@ -13,7 +13,7 @@ from prometheus_client import (
     generate_latest,
 )
 
-from api.models import STATES
+from api.records import STATES
 
 #: Wall time of a plan, seconds: from a tenth of a second to the longest budgets.
 PLAN_BUCKETS = (0.05, 0.1, 0.25, 0.5, 1, 2, 5, 10, 30, 60, 120, 300, 600, 1800)

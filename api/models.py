@@ -4,23 +4,19 @@
 from __future__ import annotations
 
 from datetime import UTC, datetime
-from typing import TYPE_CHECKING, Any, Literal, get_args
+from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from api.records import JobState
 from gcs_planner.errors import LinkError
 from gcs_planner.mavlink.link import parse_endpoint
 from gcs_planner.result import Progress, ResultDocument
 
-#: Job states (SPEC §6): the one list of them. ``queued`` and ``running`` are active.
-JobState = Literal["queued", "running", "succeeded", "failed", "interrupted", "cancelled"]
-STATES: tuple[str, ...] = get_args(JobState)
-ACTIVE_STATES: tuple[str, ...] = STATES[:2]
-FINAL_STATES: tuple[str, ...] = STATES[2:]
 MissionFormat = Literal["items", "qgc", "wpl", "geojson", "kml"]
 
 if TYPE_CHECKING:
-    from api.store import JobRecord, UploadRecord
+    from api.records import JobRecord, UploadRecord
 
 
 def timestamp(value: float | None) -> datetime | None:

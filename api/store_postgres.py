@@ -36,8 +36,14 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from api.models import ACTIVE_STATES, FINAL_STATES
-from api.store import IdempotencyRecord, JobRecord, StoreError, UploadRecord
+from api.records import (
+    ACTIVE_STATES,
+    FINAL_STATES,
+    IdempotencyRecord,
+    JobRecord,
+    StoreError,
+    UploadRecord,
+)
 
 #: The numbered SQL files that make and upgrade the schema.
 MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"

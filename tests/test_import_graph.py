@@ -6,7 +6,9 @@ planner -> result -> mission -> link, and each layer knows only the ones below i
 - the planner never reaches MAVLink (``gcs_planner.mavlink`` or ``pymavlink``), not even through
   another module: only the layers in :data:`MAY_REACH_MAVLINK` may;
 - no import cycles, neither among modules nor among layers (``gcs_planner.planners`` and
-  ``gcs_planner.fixed_points`` are two layers).
+  ``gcs_planner.fixed_points`` are two layers);
+- the service (``api``) has no import cycle either, among its modules or its layers
+  (``api.routers`` is one); what it imports of the library is the library's own affair.
 
 Every import counts: at module level, inside functions, under ``if TYPE_CHECKING:`` (a type
 hint that names a module above is still knowledge of it), and ``importlib.import_module`` of a
@@ -14,9 +16,10 @@ literal name. Importing ``a.b.c`` also depends on
 the package ``a.b`` whose ``__init__`` runs first, unless the importer lives in that package;
 the root package ``gcs_planner`` (a facade that re-exports) is such a package for every module.
 
-:data:`KNOWN` lists the offenders of today, which other changes are removing. A new offender
-fails; a known one that is gone makes ``test_the_allow_list_names_only_offenders_that_remain``
-skip with the entries to delete, and the list is to be emptied, not extended.
+:data:`KNOWN` lists the library's offenders of today, which other changes are removing (the
+service's list, :data:`SERVICE_KNOWN`, is empty and stays so). A new offender fails; a known
+one that is gone makes ``test_the_allow_list_names_only_offenders_that_remain`` skip with the
+entries to delete, and the list is to be emptied, not extended.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import pytest
 
 PACKAGE = "gcs_planner"
 SOURCE = Path(__file__).resolve().parents[1] / PACKAGE
+SERVICE_SOURCE = SOURCE.parent / "api"
 
 #: layers that may import gcs_planner.mavlink or pymavlink, directly or through others: the link
 #: itself, missions (their items are MAVLink's), and the command line that wires them together
@@ -48,6 +52,11 @@ KNOWN: dict[str, frozenset[Edge]] = {
     "module cycle": frozenset(),
     "layer cycle": frozenset(),
     "mavlink": frozenset(),
+}
+#: the service's offenders: none, and none are to be added
+SERVICE_KNOWN: dict[str, frozenset[Edge]] = {
+    "module cycle": frozenset(),
+    "layer cycle": frozenset(),
 }
 
 
@@ -134,14 +143,15 @@ def layer(module: str) -> str:
     return ".".join(module.split(".")[:2])
 
 
-def layer_graph(graph: Graph) -> Graph:
+def layer_graph(graph: Graph, root: str = PACKAGE) -> Graph:
+    """The layers below the root package ``root`` and which layers each imports."""
     layers: Graph = defaultdict(set)
     for module, deps in graph.items():
-        if module == PACKAGE:
+        if module == root:
             continue
         layers.setdefault(layer(module), set())  # every layer is a node
         for dep in deps:
-            if dep != PACKAGE and layer(dep) != layer(module):
+            if dep != root and layer(dep) != layer(module):
                 layers[layer(module)].add(layer(dep))
     return dict(layers)
 
@@ -265,14 +275,14 @@ def present_offenders(source: Path = SOURCE) -> dict[str, set[Edge]]:
     return {
         "service": service_imports(graph, others),
         "module cycle": cyclic_edges(graph),
-        "layer cycle": cyclic_edges(layer_graph(graph)),
+        "layer cycle": cyclic_edges(layer_graph(graph, source.name)),
         "mavlink": {(m, chain[-1]) for m, chain in mavlink_reach(graph, others).items()},
     }
 
 
 def describe(kind: str, edges: Iterable[Edge], source: Path = SOURCE) -> list[str]:
     graph, others = build_graph(source)
-    layers = layer_graph(graph)
+    layers = layer_graph(graph, source.name)
     chains = mavlink_reach(graph, others)
     lines = []
     for edge in sorted(edges):
@@ -366,3 +376,15 @@ def test_the_allow_list_names_only_offenders_that_remain() -> None:
              for edge in sorted(edges - present[kind])]
     if stale:
         pytest.skip("fixed, delete from KNOWN in tests/test_import_graph.py: " + "; ".join(stale))
+
+
+@pytest.mark.parametrize("kind", sorted(SERVICE_KNOWN))
+def test_the_service_has_no_import_cycle(kind: str) -> None:
+    new = present_offenders(SERVICE_SOURCE)[kind] - SERVICE_KNOWN[kind]
+    assert not new, "\n".join(describe(kind, new, SERVICE_SOURCE))
+
+
+def test_the_service_graph_is_read_from_the_service_package() -> None:
+    graph, others = build_graph(SERVICE_SOURCE)
+    assert "api.records" in graph["api.store"] and "api.records" in graph["api.models"]
+    assert "gcs_planner.scenario" in others["api.main"]

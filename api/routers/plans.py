@@ -30,7 +30,6 @@ from api.idempotency import Idempotency
 from api.logs import job_id_var
 from api.models import (
     JobList,
-    JobState,
     JobStatus,
     JobSummary,
     MissionFormat,
@@ -38,7 +37,7 @@ from api.models import (
     UploadRequest,
     UploadResult,
 )
-from api.store import JobRecord
+from api.records import JobRecord, JobState
 from api.uploads import UploadStatus
 from api.validation import (
     GEOJSON_MEDIA_TYPE,
