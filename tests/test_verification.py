@@ -14,6 +14,7 @@ from gcs_planner.terrain import Flat, Grid, Shekel
 from gcs_planner.verification import (
     ROUNDING,
     Verification,
+    terrain_check,
     terrain_resolution,
     verify_path,
     verify_paths,
@@ -292,6 +293,45 @@ def test_a_batch_gives_each_path_the_verdict_it_gets_alone() -> None:
     paths = random_paths(problem, np.random.default_rng(2), 8, low=0.1, high=0.6)
     alone = [verify_path(problem, p).collision_free for p in paths]
     assert verify_paths(problem, np.array(paths)).tolist() == alone
+
+
+def climbing_paths(problem: Problem, rng: np.random.Generator,
+                   count: int) -> list[np.ndarray]:
+    """Paths that climb out of the start and into the goal at slope 1 (inside the ramp), with
+    three waypoints 0 to 0.8 above the ground between: some clear, some not."""
+    out = []
+    top = problem.bounds[2, 1]
+    for _ in range(count):
+        xy = rng.uniform(1, 9, (3, 2))
+        xy = xy[np.argsort(xy.sum(axis=1))]
+        ground = problem.terrain.height(xy[:, 0], xy[:, 1])
+        mid = np.column_stack([xy, np.minimum(ground + rng.uniform(0.0, 0.8, 3), top)])
+        ends = []
+        for end, towards in ((problem.start, xy[0]), (problem.goal, xy[-1])):
+            u = (towards - end[:2]) / np.hypot(*(towards - end[:2]))
+            ends.append([*(end[:2] + 0.3 * u), end[2] + 0.3])
+        out.append(np.vstack([problem.start, ends[0], mid, ends[1], problem.goal]))
+    return out
+
+
+@pytest.mark.parametrize("name", ["example", "paper-30", "dem-valley"])
+def test_one_path_gets_the_same_verdict_and_terrain_margin_from_the_batch_check_as_alone(
+        name: str) -> None:
+    s = load_scenario_default(name)
+    if name != "dem-valley":  # the DEM scenario sets its own clearance
+        s = Scenario.from_dict({**s.model_dump(mode="json"),
+                                "limits": {"clearance": {"terrain": 0.1, "zones": 0.05}}})
+    problem = problem_of(s)
+    res = terrain_resolution(problem.terrain)
+    verdicts = []
+    for path in climbing_paths(problem, np.random.default_rng(3), 24):
+        alone = verify_path(problem, path)
+        assert bool(verify_paths(problem, path[None])[0]) == alone.collision_free
+        # verify_paths' terrain figure: the margin alone, without the heights beyond the ramps
+        margin = terrain_check(problem, path[None], res, heights=False).margin[0]
+        assert margin == pytest.approx(alone.terrain_margin, rel=0, abs=1e-12)
+        verdicts.append(alone.collision_free)
+    assert any(verdicts) and not all(verdicts)  # both verdicts are met
 
 
 def load_scenario_default(name: str) -> Scenario:
