@@ -27,8 +27,11 @@ from playwright.sync_api import Browser, Page, Playwright, sync_playwright
 
 
 @pytest.fixture(scope="module")
-def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServiceProcess]:
-    started = start_service(tmp_path_factory.mktemp("page"))
+def service(tmp_path_factory: pytest.TempPathFactory,
+            request: pytest.FixtureRequest) -> Iterator[ServiceProcess]:
+    """The module's service, with the settings of its ``SERVICE_SETTINGS`` (none by default)."""
+    settings = getattr(request.module, "SERVICE_SETTINGS", {})
+    started = start_service(tmp_path_factory.mktemp("page"), **settings)
     yield started
     stop_service(started)
 

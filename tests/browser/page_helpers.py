@@ -49,6 +49,8 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic",
 NETWORK_NOTICE = re.compile(r"^Failed to load resource: the server responded with a status of "
                             r"(\d{3})")
 DESKTOP = {"width": 1280, "height": 800}
+#: a data-count of 3 or more
+AT_LEAST_3 = re.compile(r"^([3-9]|[1-9][0-9]+)$")
 
 
 @dataclass
@@ -97,13 +99,25 @@ class Recorder:
             assert status in answered
 
 
+def job_id(page: Page) -> str:
+    match = re.search(r"job=([0-9a-f]+)", page.url)
+    assert match is not None, page.url
+    return match.group(1)
+
+
+def api_job(service: Any, job: str) -> dict[str, Any]:
+    with service.client() as http:
+        doc: dict[str, Any] = http.get(f"/plan/{job}").json()
+    return doc
+
+
 def start_service(tmp: Path, **settings: Any) -> ServiceProcess:
     """The service on loopback: two workers, every generation's progress reported (paper-30
-    plans its 100 generations in a fraction of a second on a fast machine)."""
-    return ServiceProcess(
-        tmp / "jobs.sqlite3", log=tmp / "service.log", args=("--workers", "2"),
-        upload_timeout_s=3, progress_interval_s=0, worker_nice=0, **settings,
-    ).start(timeout=90)
+    plans its 100 generations in a fraction of a second on a fast machine); ``settings``
+    replace these."""
+    settings = {"upload_timeout_s": 3, "progress_interval_s": 0, "worker_nice": 0, **settings}
+    return ServiceProcess(tmp / "jobs.sqlite3", log=tmp / "service.log",
+                          args=("--workers", "2"), **settings).start(timeout=90)
 
 
 @contextlib.contextmanager

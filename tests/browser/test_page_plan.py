@@ -1,7 +1,7 @@
 """The operator's page plans, shows and uploads a scenario: paper-30 opened, planned with live
 progress, its path and profile drawn, its QGroundControl mission downloaded, its upload refused
 as the API refuses it and then forced to the mock autopilot and verified; a flyable scenario
-uploaded without force; a long plan cancelled."""
+uploaded without force (a long plan cancelled: test_page_cancel.py)."""
 
 from __future__ import annotations
 
@@ -12,24 +12,11 @@ from typing import Any
 
 import httpx
 import pytest
-from page_helpers import Recorder, needs_chromium, open_scenario
+from page_helpers import AT_LEAST_3, Recorder, api_job, job_id, needs_chromium, open_scenario
 from playwright.sync_api import Page, expect
 
 pytestmark = [needs_chromium, pytest.mark.network, pytest.mark.slow]
 
-AT_LEAST_3 = re.compile(r"^([3-9]|[1-9][0-9]+)$")
-
-
-def job_id(page: Page) -> str:
-    match = re.search(r"job=([0-9a-f]+)", page.url)
-    assert match is not None, page.url
-    return match.group(1)
-
-
-def api_job(service: Any, job: str) -> dict[str, Any]:
-    with service.client() as http:
-        doc: dict[str, Any] = http.get(f"/plan/{job}").json()
-    return doc
 
 
 def plan_to_the_end(page: Page) -> None:
@@ -147,32 +134,6 @@ def test_a_flyable_plan_uploads_without_force_and_is_verified(
     expect(outcome).to_have_attribute("data-status", "succeeded", timeout=60_000)
     expect(outcome.locator(".upload-headline")).to_contain_text("verified")
     expect(outcome.locator(".upload-headline")).not_to_contain_text("forced")
-    recorder.check()
-
-
-def test_a_long_plan_is_cancelled_from_the_page_and_keeps_its_best_path(
-        page: Page, service: Any, recorder: Recorder) -> None:
-    open_scenario(page, service, "paper-60")
-    # the service's caps: 2000 generations of 200 paths, half a minute or more of planning
-    for field, value in (("generations", "2000"), ("population", "200")):
-        box = page.locator(f"input[data-pointer='/planner/{field}']")
-        box.fill(value)
-        box.press("Tab")
-    page.click("#plan-button")
-    expect(page.locator("#progress-count")).to_have_attribute("data-count", AT_LEAST_3,
-                                                               timeout=60_000)
-    expect(page.locator("#cancel-button")).to_be_enabled()
-    page.click("#cancel-button")
-    expect(page.locator("body")).to_have_attribute("data-job", "done-cancelled",
-                                                   timeout=60_000)
-    doc = api_job(service, job_id(page))
-    assert doc["status"] == "cancelled"
-    assert doc["result"]["stopped_early"] is True
-    assert doc["progress"]["generation"] < 2000
-    expect(page.locator("#job-line")).to_contain_text("cancelled")
-    expect(page.locator("#metrics-title")).to_have_text("Best path when stopped")
-    expect(page.locator("#map")).to_have_attribute("data-path", "final")
-    expect(page.locator("#cancel-button")).to_be_disabled()
     recorder.check()
 
 
