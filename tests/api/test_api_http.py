@@ -197,8 +197,9 @@ def test_the_same_idempotency_key_replays_an_upload_instead_of_repeating_it(
         client: Any) -> None:
     job_id = finished_job(client)
     # the fake planner's result is not flyable: forced, as the transfer is what is tested here
+    # nothing listens there: the transfer fails once no heartbeat has come in stall_timeout_s
     body = {"endpoint": "udpout:127.0.0.1:9", "verify": False, "timeout_s": 0.05,
-            "force": True}
+            "stall_timeout_s": 0.3, "force": True}
     first = post_json(client, f"/plan/{job_id}/upload", body, **{"Idempotency-Key": "u-1"})
     again = post_json(client, f"/plan/{job_id}/upload", body, **{"Idempotency-Key": "u-1"})
     assert first.status_code == again.status_code == 202

@@ -39,7 +39,10 @@ def test_the_api_keeps_its_openapi_contract_under_generated_requests(
          # the bounds: schema-valid scenarios may rightly get 422
          "--exclude-checks", "positive_data_acceptance,use_after_free",
          # (and DELETE /plan/{id} cancels a job, SPEC §6: the cancelled job stays readable)
-         "--max-examples", "15", "--workers", "1", "--max-time", "20", "--seed", "6",
+         # 8 s reach every phase (examples, coverage, fuzzing, stateful: some 600 cases);
+         # fuzzing and stateful testing repeat until the budget is spent, and the long run is
+         # `make fuzz` (bench/fuzz_service.py, two minutes)
+         "--max-examples", "15", "--workers", "1", "--max-time", "8", "--seed", "6",
          "--request-timeout", "10", "--no-color"],
         capture_output=True, text=True, timeout=100, check=False, cwd=tmp_path,
     )
