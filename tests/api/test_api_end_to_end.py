@@ -13,6 +13,9 @@ from typing import Any
 import pytest
 from api_helpers import ROOT, free_port, paper, wait_until
 
+from gcs_planner.mavlink import Faults, MockAutopilot
+from gcs_planner.mission.items import MissionItem
+
 pytestmark = [pytest.mark.network, pytest.mark.slow,
               pytest.mark.skipif(shutil.which("curl") is None, reason="needs curl")]
 
@@ -88,6 +91,21 @@ def test_paper_30_is_planned_exported_and_uploaded_with_the_curl_scripts(
                    what="the long job to start")
     cancelled = run_script(service, "cancel.sh", job)
     assert cancelled.stdout.startswith(f"job {job} cancelled")
+
+    # an upload that fails part-way: the vehicle gets its previous mission back, and says so
+    previous = [MissionItem.from_dict(item)
+                for item in json.loads((tmp_path / "mission.items").read_text())[:5]]
+    with MockAutopilot(flavour="ardupilot",
+                       faults=Faults(result="NO_SPACE", result_seq=3, result_times=1)) as mock:
+        mock.set_mission(previous)
+        failed = run_script(service, "upload.sh", job_id, mock.endpoint, "--force", check=False)
+        held = mock.mission()
+    assert failed.returncode == 1, failed.stdout + failed.stderr
+    assert " failed: MAV_MISSION_NO_SPACE, 14 items, NOT verified" in failed.stdout
+    error = next(line for line in failed.stdout.splitlines() if line.startswith("error: "))
+    assert error.endswith("at item 3; the vehicle holds its previous mission again: its "
+                          "previous mission (5 items) was restored")
+    assert [item.command for item in held] == [item.command for item in previous]
 
     service.stop()
     wait_until(service.children_gone, 10, what="the workers and the mock autopilot to exit")

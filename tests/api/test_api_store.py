@@ -135,6 +135,14 @@ def test_store_urls_name_sqlite_files_and_nothing_else(tmp_path: Path) -> None:
     ("udpout:192.168.1.20:14550", ["192.168.1.0/24"], True),
     ("udpout:localhost.evil.com:14550", ["localhost"], False),
     ("udpout:127.0.0.1:14550", [], False),
+    # a serial device (a telemetry radio) only when named exactly, whatever its baud rate
+    ("/dev/ttyUSB0:57600", ["/dev/ttyUSB0"], True),
+    ("/dev/ttyUSB0,115200", ["127.0.0.0/8", "/dev/ttyUSB0"], True),
+    ("/dev/ttyUSB0:57600", ["127.0.0.0/8", "::1", "localhost"], False),
+    ("/dev/ttyUSB1:57600", ["/dev/ttyUSB0"], False),
+    ("/dev/ttyUSB0:57600", ["/dev/ttyUSB"], False),
+    ("/dev/ttyUSB0:57600", ["/dev/ttyusb0"], False),
+    ("/dev/ttyUSB0:57600", ["0.0.0.0/0"], False),
 ])
 def test_the_allow_list_matches_hosts_ports_and_networks(endpoint: str, allow: list[str],
                                                           allowed: bool) -> None:

@@ -10,12 +10,14 @@ from typing import Any
 
 import pytest
 from api_helpers import TestClient, finished_upload, wait_until
+from null_modem import NullModem
 
 from api.main import create_app
 from api.settings import Settings
 from gcs_planner.geo import GeoPoint
-from gcs_planner.mavlink import MockAutopilot
+from gcs_planner.mavlink import Faults, MockAutopilot, compare_items
 from gcs_planner.mavlink.relay import LossyRelay
+from gcs_planner.mission.items import MissionItem
 
 pytestmark = pytest.mark.network
 
@@ -26,10 +28,19 @@ OPEN = {"name": "open", "bounds": {"x": [0, 10], "y": [0, 10], "z": [0, 1.5]},
 
 
 @pytest.fixture(scope="module")
-def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
+def cable() -> Iterator[NullModem]:
+    """A telemetry radio's serial link: two pseudo-terminals joined back to back."""
+    with NullModem() as modem:
+        yield modem
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory: pytest.TempPathFactory, cable: NullModem) -> Iterator[Any]:
+    """The service, allowing loopback and (named explicitly) the radio's end of the cable."""
     store = tmp_path_factory.mktemp("uploads") / "jobs.sqlite3"
     settings = Settings(store=f"sqlite:///{store}", workers=1, worker_nice=0,
-                        progress_interval_s=0.0)
+                        progress_interval_s=0.0,
+                        upload_allow=["127.0.0.0/8", "localhost", cable.b])
     with TestClient(create_app(settings), raise_server_exceptions=False) as test_client:
         yield test_client
 
@@ -138,3 +149,53 @@ def test_a_vehicle_far_from_the_start_fails_the_upload_naming_both_positions(
         forced = finished_upload(client, start(client, job["id"], mock.endpoint,
                                                force_home=True))
     assert forced["status"] == "succeeded"
+
+
+def mission_of(client: Any, job_id: str, **choices: str) -> list[MissionItem]:
+    items = client.get(f"/plan/{job_id}/mission", params=choices).json()
+    return [MissionItem.from_dict(item) for item in items]
+
+
+def test_an_upload_that_fails_part_way_leaves_the_previous_mission_and_the_outcome_says_so(
+        client: Any, job: dict[str, Any]) -> None:
+    previous = mission_of(client, job["id"], end="land")
+    with MockAutopilot(flavour="ardupilot",
+                       faults=Faults(result="NO_SPACE", result_seq=3, result_times=1)) as mock:
+        mock.set_mission(previous)
+        outcome = finished_upload(client, start(client, job["id"], mock.endpoint))
+        held = mock.mission()
+    assert outcome["status"] == "failed" and outcome["ack"] == "MAV_MISSION_NO_SPACE"
+    assert outcome["partial"] is False and outcome["verified"] is False
+    assert "at item 3" in outcome["error"]
+    assert outcome["error"].endswith(f"the vehicle holds its previous mission again: its "
+                                     f"previous mission ({len(previous)} items) was restored")
+    assert compare_items(previous, held, flavour="ardupilot") == []
+
+
+def test_an_upload_that_fails_part_way_can_leave_the_vehicle_cleared_and_says_so(
+        client: Any, job: dict[str, Any]) -> None:
+    with MockAutopilot(flavour="ardupilot",
+                       faults=Faults(result="NO_SPACE", result_seq=3)) as mock:
+        mock.set_mission(mission_of(client, job["id"], end="land"))
+        outcome = finished_upload(client, start(client, job["id"], mock.endpoint,
+                                                on_failure="clear"))
+        held = mock.mission()
+    assert outcome["status"] == "failed" and outcome["partial"] is False
+    assert outcome["error"].endswith("the vehicle's mission was cleared") and held == []
+
+
+def test_an_upload_goes_over_a_serial_link_named_in_the_allow_list(
+        client: Any, job: dict[str, Any], cable: NullModem) -> None:
+    with MockAutopilot(f"{cable.a}:57600", flavour="ardupilot") as mock:
+        outcome = finished_upload(client, start(client, job["id"], f"{cable.b}:57600"))
+        held = mock.mission()
+    assert outcome["status"] == "succeeded" and outcome["verified"] is True, outcome
+    assert outcome["endpoint"] == f"{cable.b}:57600" and len(held) == outcome["items"]
+
+
+def test_a_serial_device_the_allow_list_does_not_name_is_refused_with_403(
+        client: Any, job: dict[str, Any], cable: NullModem) -> None:
+    for device in (cable.a, "/dev/ttyUSB0"):
+        response = start(client, job["id"], f"{device}:57600")
+        assert response.status_code == 403, response.text
+        assert f"uploads to {device}:57600 are not allowed" in response.json()["detail"]

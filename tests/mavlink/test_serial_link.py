@@ -4,14 +4,11 @@ autopilot each open a real tty device with pymavlink (pyserial) as they would a 
 
 from __future__ import annotations
 
-import os
-import select
-import threading
-import tty
 from collections.abc import Iterator
 
 import pytest
 from mavlink_helpers import make_result, straight_path
+from null_modem import NullModem
 
 from gcs_planner.errors import LinkError
 from gcs_planner.mavlink import MockAutopilot, download_mission, parse_endpoint, upload_mission
@@ -19,53 +16,6 @@ from gcs_planner.mavlink.link import DEFAULT_BAUD
 from gcs_planner.mission import build_mission
 
 pytestmark = pytest.mark.network
-
-
-class NullModem:
-    """Two pseudo-terminals, their masters copied into each other: ``a`` and ``b`` are the
-    slave devices' paths, a serial cable between them."""
-
-    def __init__(self) -> None:
-        self._masters: list[int] = []
-        self._slaves: list[int] = []
-        self.paths: list[str] = []
-        for _ in range(2):
-            master, slave = os.openpty()
-            tty.setraw(slave)
-            self._masters.append(master)
-            self._slaves.append(slave)
-            self.paths.append(os.ttyname(slave))
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    @property
-    def a(self) -> str:
-        return self.paths[0]
-
-    @property
-    def b(self) -> str:
-        return self.paths[1]
-
-    def _run(self) -> None:
-        a, b = self._masters
-        while not self._stop.is_set():
-            ready, _, _ = select.select([a, b], [], [], 0.05)
-            for fd in ready:
-                try:
-                    data = os.read(fd, 4096)
-                except OSError:
-                    continue
-                os.write(b if fd == a else a, data)
-
-    def __enter__(self) -> NullModem:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
-        for fd in self._masters + self._slaves:
-            os.close(fd)
 
 
 @pytest.fixture

@@ -77,6 +77,27 @@ def test_upload_exits_non_zero_naming_an_injected_nack(result_file: Any, capsys:
 
 
 @pytest.mark.network
+def test_upload_failing_part_way_exits_1_saying_the_vehicle_holds_its_previous_mission(
+        result_file: Any, result_factory: Any, capsys: Any) -> None:
+    from gcs_planner.mission import build_mission
+
+    previous = build_mission(result_factory(end="land")).items
+    with MockAutopilot(flavour="ardupilot",
+                       faults=Faults(result="NO_SPACE", result_seq=3, result_times=1)) as mock:
+        mock.set_mission(previous)
+        code = main(["upload", "--force", result_file(), "--endpoint", mock.endpoint,
+                     "--verify"])
+        held = mock.mission()
+    assert code == 1
+    line = capsys.readouterr().err.strip().splitlines()[-1]   # after the --force warnings
+    assert line.startswith("gcs-planner upload: error: the vehicle rejected the upload")
+    assert "MAV_MISSION_NO_SPACE at item 3" in line
+    assert line.endswith(f"the vehicle holds its previous mission again: its previous mission "
+                         f"({len(previous)} items) was restored")
+    assert [item.command for item in held] == [item.command for item in previous]
+
+
+@pytest.mark.network
 @pytest.mark.timeout(60)  # liveness only: the wait is measured on a fake clock in tests/mavlink
 def test_upload_to_a_dead_endpoint_fails_after_the_stall_timeout_with_a_clear_message(
         result_file: Any, capsys: Any) -> None:
