@@ -53,6 +53,7 @@ def mission_of(n_items: int, autopilot: str = "ardupilot") -> Mission:
 def uploads_through(relay: LossyRelay, mission: Mission, count: int, label: str
                     ) -> dict[str, float]:
     ok, times, restarts, resends = 0, [], 0, 0
+    cpu_started = time.process_time()
     for k in range(count):
         started = time.monotonic()
         try:
@@ -66,6 +67,7 @@ def uploads_through(relay: LossyRelay, mission: Mission, count: int, label: str
         times.append(time.monotonic() - started)
         print(f"  {label} {k + 1}/{count}: {times[-1]:.2f} s", file=sys.stderr)
     return {"ok": ok, "n": count, "median": statistics.median(times), "max": max(times),
+            "cpu": (time.process_time() - cpu_started) / count,
             "p90": sorted(times)[int(0.9 * (len(times) - 1))], "restarts": restarts,
             "resends": resends / count,
             "dropped": relay.up.dropped + relay.down.dropped,
@@ -77,7 +79,8 @@ def report(label: str, r: dict[str, float]) -> bool:
     print(f"{label}: {r['ok']:.0f}/{r['n']:.0f} verified; median {r['median']:.2f} s, p90 "
           f"{r['p90']:.2f} s, max {r['max']:.2f} s; {r['restarts']:.0f} restarts, "
           f"{r['resends']:.1f} resends/upload; {r['dropped']:.0f} of "
-          f"{r['dropped'] + r['forwarded']:.0f} datagrams dropped -> "
+          f"{r['dropped'] + r['forwarded']:.0f} datagrams dropped; CPU {r['cpu']:.2f} s/upload "
+          f"(this process: uploader, relay{' and mock' if 'mock' in label else ''}) -> "
           f"{'PASS' if good else 'FAIL'}")
     return good
 

@@ -3,6 +3,7 @@ with one reason, when ../shared/sitl/arducopter is absent)."""
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -67,6 +68,13 @@ def put_home_at(client: MissionClient, point: GeoPoint) -> None:
     assert home is not None and abs(home.lat - point.lat) < 2e-7
 
 
+@functools.cache
+def planned(path: Path) -> PlanResult:
+    """The committed scenario planned as it says (its planner and settings; a few seconds for
+    all of them), once per session."""
+    return plan(load_scenario(path))
+
+
 #: Every committed scenario in its own altitude frame, the paper's and the example in the others.
 CASES = [(path, None) for path in SCENARIO_FILES] + [
     (path, frame) for path in SCENARIO_FILES
@@ -76,12 +84,11 @@ CASES = [(path, None) for path in SCENARIO_FILES] + [
 
 @pytest.mark.parametrize(("path", "frame"), CASES,
                          ids=[f"{p.stem}-{f or 'own'}" for p, f in CASES])
-def test_every_committed_scenario_s_mission_uploads_verifies_downloads_and_clears_on_sitl(
+def test_every_committed_scenario_s_planned_mission_uploads_verifies_downloads_and_clears_on_sitl(
         sitl_client: MissionClient, path: Path, frame: str | None) -> None:
-    scenario = load_scenario(path)
-    if frame is not None:
-        scenario = with_mission(scenario, altitude_frame=frame)
-    mission = straight_mission(scenario)
+    """The mission of the scenario's own plan (flyable or not: the transfer is tested here,
+    the refusal elsewhere), in its own frame or the one chosen at upload time."""
+    mission = build_mission(planned(path), altitude_frame=frame)
     put_home_at(sitl_client, start_of(mission))
     outcome = sitl_client.replace(mission, verify=True)
     assert (outcome.result, outcome.verified) == ("MAV_MISSION_ACCEPTED", True)
@@ -90,22 +97,6 @@ def test_every_committed_scenario_s_mission_uploads_verifies_downloads_and_clear
     assert compare_items(mission.items, back, flavour="ardupilot") == []
     sitl_client.clear()
     assert sitl_client.download() == []
-
-
-@pytest.fixture(scope="module")
-def planned_example() -> PlanResult:
-    scenario = load_scenario(SCENARIOS / "example.json")
-    return plan(scenario.with_planner(algorithm="separate-jade"))
-
-
-@pytest.mark.parametrize("frame", FRAMES)
-def test_the_planned_example_mission_uploads_and_verifies_on_sitl(
-        sitl_client: MissionClient, planned_example: PlanResult, frame: str) -> None:
-    scenario = with_mission(planned_example.scenario, altitude_frame=frame)
-    mission = build_mission_from_path(scenario, planned_example.path)
-    put_home_at(sitl_client, start_of(mission))
-    outcome = sitl_client.replace(mission, verify=True)
-    assert outcome.verified
 
 
 def test_an_upload_replaces_the_mission_the_vehicle_holds(sitl_client: MissionClient) -> None:
