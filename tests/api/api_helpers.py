@@ -10,7 +10,9 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -144,3 +146,49 @@ def finished_upload(client: Any, started: Any, timeout: float = 60.0) -> dict[st
     final = wait_until(done, timeout, what=f"upload {doc['id']} to end")
     assert final["upload"]["id"] == doc["id"]
     return dict(final["upload"])
+
+
+def submit_job(http: httpx.Client, scenario: dict[str, Any]) -> str:
+    """POST the scenario to a service over HTTP; the job's id (202 or the test fails)."""
+    response = http.post("/plan", json=scenario)
+    assert response.status_code == 202, response.text
+    job_id: str = response.json()["id"]
+    return job_id
+
+
+def job_status(http: httpx.Client, job_id: str) -> dict[str, Any]:
+    response = http.get(f"/plan/{job_id}")
+    assert response.status_code == 200, response.text
+    doc: dict[str, Any] = response.json()
+    return doc
+
+
+def wait_for_job(http: httpx.Client, job_id: str, *statuses: str, timeout: float = 60
+                ) -> dict[str, Any]:
+    found: dict[str, Any] = wait_until(
+        lambda: (doc := job_status(http, job_id))["status"] in statuses and doc,
+        timeout, what=f"{job_id} to be {statuses}")
+    return found
+
+
+def read_job_events(url: str, job_id: str, seen: list[tuple[str, dict[str, Any]]],
+                progressing: threading.Event) -> None:
+    """Read the job's SSE stream to its end into ``seen``; set ``progressing`` at the second
+    progress event."""
+    with httpx.Client(base_url=url, timeout=httpx.Timeout(10.0, read=60.0)) as http, \
+            http.stream("GET", f"/plan/{job_id}/events") as stream:
+        assert stream.headers["content-type"].startswith("text/event-stream")
+        for event in sse_events(stream.iter_lines()):
+            seen.append(event)
+            if sum(k == "progress" for k, _ in seen) >= 2:
+                progressing.set()
+
+
+def sse_events(lines: Iterable[str]) -> Iterator[tuple[str, dict[str, Any]]]:
+    """The (event, data) pairs of a Server-Sent Events stream's lines, data parsed as JSON."""
+    kind = ""
+    for line in lines:
+        if line.startswith("event: "):
+            kind = line.removeprefix("event: ")
+        elif line.startswith("data: "):
+            yield kind, json.loads(line.removeprefix("data: "))

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from api_helpers import TestClient, small_scenario, wait_until
+from api_helpers import TestClient, small_scenario, sse_events, wait_until
 
 from api.main import create_app
 from api.settings import Settings
@@ -58,15 +58,9 @@ def test_a_submitted_plan_is_accepted_at_once_and_then_succeeds(client: Any) -> 
 
 def test_progress_is_streamed_as_server_sent_events_until_the_end(client: Any) -> None:
     job = submit(client, small_scenario("slow-0.02", generations=15))
-    events: list[tuple[str, dict[str, Any]]] = []
     with client.stream("GET", f"/plan/{job['id']}/events") as stream:
         assert stream.headers["content-type"].startswith("text/event-stream")
-        kind = ""
-        for line in stream.iter_lines():
-            if line.startswith("event: "):
-                kind = line.removeprefix("event: ")
-            elif line.startswith("data: "):
-                events.append((kind, json.loads(line.removeprefix("data: "))))
+        events = list(sse_events(stream.iter_lines()))
     kinds = [kind for kind, _ in events]
     assert kinds[0] == "status" and kinds[-1] == "end"
     generations = [doc["generation"] for kind, doc in events if kind == "progress"]

@@ -1,6 +1,7 @@
 """A stand-in planner that leaves a trace of every run: the fake planner of the service tests
-(api_fakes), which first appends the scenario's name to the file named by GCS_RUN_LOG (one
-short O_APPEND write: lines of concurrent workers never mix)."""
+(api_fakes), which first appends the scenario's name, its process and that process's parent
+(the service instance) to the file named by GCS_RUN_LOG (one short O_APPEND write: lines of
+concurrent workers never mix)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ def counted_plan(scenario: Any, **kwargs: Any) -> Any:
     if path:
         fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         try:
-            os.write(fd, f"{scenario.name} {os.getpid()}\n".encode())
+            os.write(fd, f"{scenario.name} {os.getpid()} {os.getppid()}\n".encode())
         finally:
             os.close(fd)
     return fake_plan(scenario, **kwargs)

@@ -4,16 +4,21 @@ jobs across both is planned once each. Real processes, a real server, generous d
 
 from __future__ import annotations
 
-import json
 import threading
 from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-import httpx
 import pytest
-from api_helpers import small_scenario, wait_until
+from api_helpers import (
+    job_status,
+    read_job_events,
+    small_scenario,
+    submit_job,
+    wait_for_job,
+    wait_until,
+)
 
 pytestmark = [pytest.mark.network, pytest.mark.slow]
 
@@ -21,55 +26,16 @@ FAKE = {"plan_function": "api_fakes:fake_plan", "workers": 1, "max_queue": 10,
         "worker_nice": 0, "cancel_grace_s": 0.4, "progress_interval_s": 0.0}
 
 
-def _submit(http: httpx.Client, scenario: dict[str, Any]) -> str:
-    response = http.post("/plan", json=scenario)
-    assert response.status_code == 202, response.text
-    job_id: str = response.json()["id"]
-    return job_id
-
-
-def _status(http: httpx.Client, job_id: str) -> dict[str, Any]:
-    response = http.get(f"/plan/{job_id}")
-    assert response.status_code == 200, response.text
-    doc: dict[str, Any] = response.json()
-    return doc
-
-
-def _wait(http: httpx.Client, job_id: str, *statuses: str, timeout: float = 60
-          ) -> dict[str, Any]:
-    found: dict[str, Any] = wait_until(
-        lambda: (doc := _status(http, job_id))["status"] in statuses and doc,
-        timeout, what=f"{job_id} to be {statuses}")
-    return found
-
-
-def _events(url: str, job_id: str, seen: list[tuple[str, dict[str, Any]]],
-            progressing: threading.Event) -> None:
-    """Read the job's SSE stream to its end into ``seen``; set ``progressing`` at the second
-    progress event."""
-    with httpx.Client(base_url=url, timeout=httpx.Timeout(10.0, read=60.0)) as http, \
-            http.stream("GET", f"/plan/{job_id}/events") as stream:
-        assert stream.headers["content-type"].startswith("text/event-stream")
-        kind = ""
-        for line in stream.iter_lines():
-            if line.startswith("event: "):
-                kind = line.removeprefix("event: ")
-            elif line.startswith("data: "):
-                seen.append((kind, json.loads(line.removeprefix("data: "))))
-                if sum(k == "progress" for k, _ in seen) >= 2:
-                    progressing.set()
-
-
 def test_a_job_submitted_to_one_instance_is_followed_and_cancelled_through_the_other(
         database: str, instances: Any) -> None:
     first = instances(database, **FAKE).start()
     with first.client() as http:  # the only instance yet: the job runs here
-        job = _submit(http, small_scenario("slow-0.05", generations=400))
-        _wait(http, job, "running")
+        job = submit_job(http, small_scenario("slow-0.05", generations=400))
+        wait_for_job(http, job, "running")
     second = instances(database, **FAKE).start()
     seen: list[tuple[str, dict[str, Any]]] = []
     progressing = threading.Event()
-    reader = threading.Thread(target=_events, args=(second.url, job, seen, progressing))
+    reader = threading.Thread(target=read_job_events, args=(second.url, job, seen, progressing))
     reader.start()
     assert progressing.wait(60), f"no progress over the second instance's SSE: {seen}"
     with second.client() as http:
@@ -84,7 +50,7 @@ def test_a_job_submitted_to_one_instance_is_followed_and_cancelled_through_the_o
     generations = [doc["generation"] for kind, doc in seen if kind == "progress"]
     assert generations == sorted(generations) and len(generations) >= 2
     with first.client() as http:  # the instance that ran it stopped the planner
-        doc = _status(http, job)
+        doc = job_status(http, job)
     assert doc["status"] == "cancelled" and doc["attempts"] == 1
     assert doc["result"]["stopped_early"] is True
     assert generations[-1] <= len(doc["result"]["history"]) < 400
@@ -94,16 +60,16 @@ def test_the_job_of_a_killed_instance_is_finished_by_the_other(
         database: str, instances: Any) -> None:
     first = instances(database, **FAKE).start()
     with first.client() as http:
-        job = _submit(http, small_scenario("slow-0.05", generations=300))
-        _wait(http, job, "running")
-        wait_until(lambda: (_status(http, job)["progress"] or {}).get("generation", 0) >= 2,
+        job = submit_job(http, small_scenario("slow-0.05", generations=300))
+        wait_for_job(http, job, "running")
+        wait_until(lambda: (job_status(http, job)["progress"] or {}).get("generation", 0) >= 2,
                    30, what="the job to make progress on the first instance")
     second = instances(database, **FAKE).start()
     with second.client() as http:
-        assert _status(http, job)["status"] == "running"  # still on the first instance
+        assert job_status(http, job)["status"] == "running"  # still on the first instance
     first.kill()
     with second.client() as http:
-        doc = _wait(http, job, "succeeded", timeout=120)
+        doc = wait_for_job(http, job, "succeeded", timeout=120)
         assert doc["attempts"] == 2  # started on the first instance, then on the second
         assert doc["result"]["input"]["name"] == "slow-0.05"
         assert len(doc["result"]["history"]) == 300  # run again from the start, to its end
@@ -118,12 +84,12 @@ def test_a_burst_of_jobs_across_two_instances_is_planned_once_each(
     both = [instances(database, **settings).start(), instances(database, **settings).start()]
     names = [f"burst-{k}" for k in range(200)]
 
-    def submit(k: int) -> str:
+    def submit_one(k: int) -> str:
         with both[k % 2].client() as http:
-            return _submit(http, small_scenario(names[k], generations=3))
+            return submit_job(http, small_scenario(names[k], generations=3))
 
     with ThreadPoolExecutor(16) as pool:
-        ids = list(pool.map(submit, range(len(names))))
+        ids = list(pool.map(submit_one, range(len(names))))
     assert len(set(ids)) == len(names)
 
     def all_done() -> bool:
@@ -132,11 +98,12 @@ def test_a_burst_of_jobs_across_two_instances_is_planned_once_each(
         return bool(listing["total"] == len(names))
 
     wait_until(all_done, 300, 0.5, "every job of the burst to succeed")
-    planned = Counter(line.split()[0] for line in runs.read_text().splitlines())
-    assert planned == Counter(names)  # each exactly once
-    workers = {line.split()[1] for line in runs.read_text().splitlines()}
-    assert len(workers) >= 2  # the work was shared
+    lines = [line.split() for line in runs.read_text().splitlines()]
+    assert Counter(name for name, _, _ in lines) == Counter(names)  # each exactly once
+    instances_that_planned = {int(parent) for _, _, parent in lines}
+    assert instances_that_planned == {service.process.pid for service in both
+                                      if service.process is not None}  # the work was shared
     with both[1].client() as http:
         for job_id in ids[::20]:
-            doc = _status(http, job_id)
+            doc = job_status(http, job_id)
             assert doc["status"] == "succeeded" and doc["attempts"] == 1
