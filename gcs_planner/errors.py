@@ -89,3 +89,8 @@ class TransferRejected(TransferError):
 
 class VerifyMismatch(TransferError):
     """The mission read back from the vehicle differs from the one uploaded."""
+
+
+class ClusterError(GcsPlannerError):
+    """A Dask cluster could not be used: its scheduler is unreachable, the ``cluster`` extra
+    (``distributed``) is not installed, or the cluster lost the work it was given."""

@@ -4,8 +4,10 @@ directory (``cd /tmp && python -m pytest /path/to/repo/tests``)."""
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from postgres_server import MISSING, PostgresServer, find_pg_ctl
@@ -35,3 +37,19 @@ def postgres_server() -> Iterator[PostgresServer]:
     server = PostgresServer(pg_ctl).start()
     yield server
     server.stop()
+
+
+@pytest.fixture(scope="session")
+def dask_scheduler() -> Iterator[str]:
+    """The address of a Dask cluster for the session: ``distributed.LocalCluster`` on loopback
+    with two worker processes of one thread each (the planners run one run per core), no
+    dashboard. Its workers import the service tests' fake planners (tests/api, tests/scale)."""
+    from distributed import LocalCluster
+
+    fakes = [str(REPO_ROOT / "tests" / "api"), str(REPO_ROOT / "tests" / "scale")]
+    with pytest.MonkeyPatch.context() as env:  # read by the worker processes as they spawn
+        env.setenv("PYTHONPATH", os.pathsep.join([*fakes, os.environ.get("PYTHONPATH", "")]))
+        cluster: Any = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                    host="127.0.0.1", dashboard_address=None)
+    with cluster:
+        yield str(cluster.scheduler_address)

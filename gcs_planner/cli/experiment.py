@@ -44,6 +44,10 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--out", required=True, help="output folder (runs.jsonl, README.md, "
                         "CSV, PNG)")
     parser.add_argument("--workers", type=int, help="worker processes (default: os.cpu_count())")
+    parser.add_argument("--scheduler", metavar="HOST:PORT",
+                        help="run on the Dask distributed cluster of this scheduler (also "
+                        "dask://HOST:PORT) instead of local worker processes: as many runs at "
+                        "once as its workers have threads; needs the cluster extra")
     parser.add_argument("--seed", type=int, default=0, help="base seed the runs' seeds derive "
                         "from (default 0)")
     parser.add_argument("--quick", action="store_true",
@@ -115,9 +119,10 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     if not args.report_only:
         summary = run_tasks(tasks, args.out, workers=args.workers,
-                            progress=not args.no_progress)
+                            progress=not args.no_progress, scheduler=args.scheduler)
+        where = "" if summary.where == "local" else f" of the Dask cluster at {summary.where}"
         print(f"gcs-planner experiment: {summary.executed} runs executed, {summary.skipped} "
-              f"already finished, {summary.wall_s:.1f} s on {summary.workers} workers",
+              f"already finished, {summary.wall_s:.1f} s on {summary.workers} workers{where}",
               file=sys.stderr)
     report = write_report(design, args.out)
     wall = time.perf_counter() - t0
@@ -125,7 +130,8 @@ def run(args: argparse.Namespace) -> int:
         record_invocation(report.parent, {
             "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(time.time() - wall)),
             "total": len(tasks), "executed": summary.executed, "skipped": summary.skipped,
-            "wall_s": round(wall, 1), "workers": summary.workers, "code": code_version(),
+            "wall_s": round(wall, 1), "workers": summary.workers, "where": summary.where,
+            "code": code_version(),
             "spec": SPEC_REVISION,
             "load": " ".join(f"{v:.2f}" for v in os.getloadavg()),
             "machine": f"{os.cpu_count()} CPUs, {platform.machine()}, "

@@ -1,4 +1,5 @@
-"""Runs the tasks of a design in a process pool, one JSON line per finished run, resumable.
+"""Runs the tasks of a design in a process pool (or on a Dask cluster: dask_runner.py), one JSON
+line per finished run, resumable.
 
 ``runs.jsonl`` in the output folder holds one record per finished run; a task whose key is
 already there is skipped, so an interrupted experiment goes on where it stopped. Workers are
@@ -24,6 +25,7 @@ from typing import Any, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
+from gcs_planner.cluster import scheduler_address
 from gcs_planner.evaluation import Preferences, Problem, evaluate_paths, meets
 from gcs_planner.experiment.design import Task
 from gcs_planner.scenario import Scenario
@@ -170,13 +172,19 @@ class RunSummary:
     executed: int
     wall_s: float
     workers: int
+    #: where the runs ran: "local", or the Dask scheduler's address
+    where: str = "local"
 
 
 def run_tasks(tasks: Sequence[Task], out_dir: str | Path, *, workers: int | None = None,
-              progress: bool = True, stream: TextIO | None = None) -> RunSummary:
+              progress: bool = True, stream: TextIO | None = None,
+              scheduler: str | None = None) -> RunSummary:
     """Run every task not yet in ``out_dir/runs.jsonl``, appending each record as it finishes.
 
-    ``workers`` defaults to ``os.cpu_count()``; 1 runs in this process (no pool)."""
+    ``workers`` defaults to ``os.cpu_count()``; 1 runs in this process (no pool). With
+    ``scheduler`` (``HOST:PORT`` of a Dask scheduler) the runs go to that cluster instead, on
+    as many of them at once as it has worker threads (``workers`` is then not used)."""
+    where = "local" if scheduler is None else scheduler_address(scheduler)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     runs_path = out / RUNS_FILE
@@ -201,20 +209,32 @@ def run_tasks(tasks: Sequence[Task], out_dir: str | Path, *, workers: int | None
             if bar is not None:
                 bar.update()
 
-        with single_threaded_blas():  # the spawned workers inherit it
-            if pending:  # compile (or load) the kernels once, before workers need them
-                from gcs_planner.planners.separate_jade import warm_up
+        if scheduler is not None:
+            from gcs_planner.experiment.dask_runner import run_on_cluster
 
-                warm_up()
-            if n_workers == 1 or len(pending) <= 1:
-                for task in pending:
-                    store(run_task(payload_of(task)))
-            else:
-                _run_pool(pending, n_workers, store)
+            n_workers = 0 if not pending else run_on_cluster(
+                (payload_of(task) for task in pending), run_task, where, store)
+        else:
+            _run_here(pending, n_workers, store)
     if bar is not None:
         bar.close()
     return RunSummary(len(tasks), len(tasks) - len(pending), len(pending),
-                      time.perf_counter() - t0, n_workers)
+                      time.perf_counter() - t0, n_workers, where)
+
+
+def _run_here(pending: Sequence[Task], n_workers: int,
+              store: Callable[[dict[str, Any]], None]) -> None:
+    """Run ``pending`` on this machine: in this process, or on a pool of ``n_workers``."""
+    with single_threaded_blas():  # the spawned workers inherit it
+        if pending:  # compile (or load) the kernels once, before workers need them
+            from gcs_planner.planners.separate_jade import warm_up
+
+            warm_up()
+        if n_workers == 1 or len(pending) <= 1:
+            for task in pending:
+                store(run_task(payload_of(task)))
+        else:
+            _run_pool(pending, n_workers, store)
 
 
 def _run_pool(pending: Sequence[Task], n_workers: int,

@@ -160,3 +160,38 @@ def test_a_stored_run_re_evaluates_to_its_stored_metrics_exactly(tmp_path: Path,
         assert reevaluate(record, scenario) == record["metrics"]
         assert reevaluate(record, scenario, n_dividing=60) == record["check"]["metrics"]
     assert any(r["fixed_points"] for r in records) == (name == "crowded-start")
+
+
+@pytest.mark.network
+@pytest.mark.slow
+def test_runs_on_a_dask_cluster_are_the_local_runs_and_resume_as_they_do(
+        dask_scheduler: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    paper_7 = SCENARIOS / "paper-7.json"
+    design = Design(scenarios=load_scenarios([paper_7]), labels=("New_6", "D"),
+                    studies=("main",), runs=2, generations=3)
+    run_tasks(design.tasks(), tmp_path / "local", workers=1, progress=False)
+    cluster = tmp_path / "cluster"
+    first = run_tasks(design.tasks()[:1], cluster, progress=False, scheduler=dask_scheduler)
+    assert (first.executed, first.workers, first.where) == (1, 2, dask_scheduler)
+    # the command goes on where the first invocation stopped, on the cluster
+    assert main(["experiment", "--scenarios", str(paper_7), "--planners", "New_6,D",
+                 "--runs", "2", "--generations", "3", "--out", str(cluster), "--no-progress",
+                 "--scheduler", dask_scheduler.replace("tcp://", "")]) == 0
+    assert "3 runs executed, 1 already finished, " in capsys.readouterr().err
+
+    def rows(folder: Path) -> dict[str, dict[str, object]]:  # all but the run's timings
+        return {r["key"]: {k: v for k, v in r.items() if k not in ("elapsed_s", "cpu_s")}
+                for r in read_records(folder / RUNS_FILE)}
+
+    assert rows(cluster) == rows(tmp_path / "local") and len(rows(cluster)) == 4
+    meta = json.loads((cluster / "meta.json").read_text())
+    assert meta["invocations"][-1]["where"] == dask_scheduler
+
+
+def test_a_scheduler_address_is_checked_before_anything_runs(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["experiment", "--scenarios", str(SCENARIOS / "paper-7.json"), "--planners",
+                 "D", "--runs", "1", "--out", str(tmp_path / "out"), "--no-progress",
+                 "--scheduler", "http://scheduler"]) == 1
+    assert "not a Dask scheduler address: 'http://scheduler'" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
