@@ -39,6 +39,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--store", help="job store URL or SQLite file (GCS_STORE)")
     parser.add_argument("--workers", type=int, help="planner worker processes (GCS_WORKERS)")
     parser.add_argument("--max-queue", type=int, help="jobs that may wait (GCS_MAX_QUEUE)")
+    parser.add_argument("--executor", metavar="local|dask://HOST:PORT",
+                        help="where jobs run: local worker processes or a Dask cluster "
+                        "(GCS_EXECUTOR)")
     parser.add_argument(
         "--allow-upload", action="append", metavar="HOST|CIDR|HOST:PORT",
         help="allow uploads to this endpoint host (repeatable; replaces GCS_UPLOAD_ALLOW)",
@@ -63,7 +66,7 @@ def settings_from_args(args: argparse.Namespace) -> Any:
     from api.settings import Settings
 
     overrides: dict[str, Any] = {}
-    for name in ("host", "port", "store", "workers", "max_queue"):
+    for name in ("host", "port", "store", "workers", "max_queue", "executor"):
         value = getattr(args, name, None)
         if value is not None:
             overrides[name] = value

@@ -23,6 +23,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from api.logs import request_id_var
 from gcs_planner.errors import (
+    ClusterError,
     EndpointNotAllowed,
     GcsPlannerError,
     LinkError,
@@ -170,6 +171,7 @@ STATUS_BY_ERROR: tuple[tuple[type[BaseException], int], ...] = (
     (TerrainError, 422),
     (QueueFullError, 503),
     (ServiceUnavailableError, 503),
+    (ClusterError, 503),
     (TransferTimeout, 504),
     (TransferError, 502),
     (LinkError, 502),

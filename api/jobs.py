@@ -21,7 +21,7 @@ from api.logs import job_id_var
 from api.metrics import ServiceMetrics
 from api.settings import Settings
 from api.store import AsyncStore, JobRecord
-from api.worker import Outcome, WorkerSlot
+from api.worker import Outcome, PlannerSlot, WorkerSlot
 from gcs_planner.scenario import Scenario
 
 log = logging.getLogger("gcs_planner.service")
@@ -44,7 +44,7 @@ class LiveJob:
     progress: dict[str, Any] | None = None
     subscribers: set[asyncio.Queue[JobEvent]] = field(default_factory=set)
     cancel_requested: bool = False
-    slot: WorkerSlot | None = None
+    slot: PlannerSlot | None = None
     done: asyncio.Event = field(default_factory=asyncio.Event)
 
 
@@ -55,19 +55,27 @@ class JobManager:
     PRUNE_INTERVAL_S = 3600.0
 
     def __init__(self, settings: Settings, store: AsyncStore, *,
-                 slot_factory: Callable[[int], WorkerSlot] | None = None,
+                 slot_factory: Callable[[int], PlannerSlot] | None = None,
                  metrics: ServiceMetrics | None = None) -> None:
         self.settings = settings
         self.store = store
         self.metrics = metrics or ServiceMetrics()
-        self._slot_factory = slot_factory or self._default_slot
-        self.slots: list[WorkerSlot] = []
+        self._slot_factory = slot_factory or self._default_slots()
+        self.slots: list[PlannerSlot] = []
         self._live: dict[str, LiveJob] = {}
         self._queue: asyncio.Queue[str] = asyncio.Queue()
         self._tasks: list[asyncio.Task[None]] = []
         self.closing = asyncio.Event()
         self.started = False
         self.started_at = time.time()
+
+    def _default_slots(self) -> Callable[[int], PlannerSlot]:
+        """Local worker processes, or slots of the Dask cluster of ``GCS_EXECUTOR``."""
+        if self.settings.executor != "local":
+            from api.dask_executor import dask_slots
+
+            return dask_slots(self.settings)
+        return self._default_slot
 
     def _default_slot(self, index: int) -> WorkerSlot:
         s = self.settings
@@ -191,7 +199,7 @@ class JobManager:
             if live is not None and live.record.status == "queued":
                 return live
 
-    async def _slot_loop(self, slot: WorkerSlot) -> None:
+    async def _slot_loop(self, slot: PlannerSlot) -> None:
         while True:
             live = await self._next_job()
             job_id = live.record.id
@@ -209,7 +217,7 @@ class JobManager:
                 job_id_var.reset(token)
             await slot.ensure_started()
 
-    async def _run(self, slot: WorkerSlot, live: LiveJob) -> None:
+    async def _run(self, slot: PlannerSlot, live: LiveJob) -> None:
         job_id = live.record.id
         attempts = live.record.attempts + 1
         started = time.time()

@@ -22,7 +22,7 @@ from api.settings import Settings, get_settings
 from api.store import AsyncStore, open_store
 from api.uploads import Uploader
 from api.version import VERSION
-from api.worker import WorkerSlot
+from api.worker import PlannerSlot
 from gcs_planner.scenario import Scenario
 
 log = logging.getLogger("gcs_planner.service")
@@ -50,7 +50,7 @@ def warm_up() -> None:
 
 
 def create_app(settings: Settings | None = None, *,
-               slot_factory: Callable[[int], WorkerSlot] | None = None) -> FastAPI:
+               slot_factory: Callable[[int], PlannerSlot] | None = None) -> FastAPI:
     """The service. ``slot_factory`` replaces the worker processes (tests only)."""
     settings = settings or get_settings()
     metrics = ServiceMetrics()

@@ -77,6 +77,14 @@ class Settings(BaseSettings):
         30.0, ge=1.0, description="With a shared store (PostgreSQL): how long an instance's "
         "claim on a job lasts unless renewed (every third of it). The jobs of an instance that "
         "is gone are resumed by another at once, those of one that stopped answering after this.")
+    executor: str = Field(
+        "local", description="Where planning jobs run: local (GCS_WORKERS worker processes of "
+        "this instance) or dask://HOST:PORT, the scheduler of a Dask distributed cluster "
+        "(docs/deploy.md); GCS_WORKERS is then how many jobs this instance has on the cluster "
+        "at once.")
+    dask_timeout_s: float = Field(
+        30.0, gt=0, description="With GCS_EXECUTOR=dask://...: how long connecting to the "
+        "scheduler may take (at start-up, the service does not start without it).")
     plan_function: str = Field(
         "gcs_planner.planners:plan",
         description="module:function the workers call as plan(scenario, progress=, should_stop=).",
@@ -166,6 +174,30 @@ class Settings(BaseSettings):
         if missing:
             raise ValueError(f"GCS_TILE_URL must contain {', '.join(missing)}")
         return value.strip()
+
+    @field_validator("api_key", mode="before")
+    @classmethod
+    def _blank_key_is_none(cls, value: Any) -> Any:
+        """``GCS_API_KEY=`` (as compose passes an unset variable) means no key, not an empty
+        one that no request could give."""
+        if isinstance(value, str) and not value.strip():
+            return None
+        return value
+
+    @field_validator("executor")
+    @classmethod
+    def _executor(cls, value: str) -> str:
+        text = value.strip()
+        if text.lower() == "local":
+            return "local"
+        from gcs_planner.cluster import scheduler_address
+        from gcs_planner.errors import ClusterError
+
+        try:
+            scheduler_address(text)
+        except ClusterError:
+            raise ValueError("GCS_EXECUTOR must be local or dask://HOST:PORT") from None
+        return text
 
     @field_validator("upload_allow", mode="before")
     @classmethod

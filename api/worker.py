@@ -29,7 +29,7 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
-from typing import Any
+from typing import Any, Protocol
 
 log = logging.getLogger("gcs_planner.service")
 
@@ -59,6 +59,15 @@ def resolve_function(spec: str) -> Callable[..., Any]:
     return function  # type: ignore[no-any-return]
 
 
+def confined_terrain(terrain_dir: str | None) -> Any:
+    """Where a worker reads DEMs: only in ``terrain_dir`` (Settings.terrain_dir)."""
+    from pathlib import Path
+
+    from gcs_planner.dem import TerrainFiles
+
+    return TerrainFiles(None if terrain_dir is None else Path(terrain_dir), confined=True)
+
+
 def worker_main(conn: Connection, stop: Any, plan_function: str, nice: int,
                 progress_interval_s: float, terrain_dir: str | None = None) -> None:
     """Entry point of a worker process."""
@@ -69,15 +78,8 @@ def worker_main(conn: Connection, stop: Any, plan_function: str, nice: int,
         with contextlib.suppress(OSError):
             os.nice(nice)
     try:
-        from pathlib import Path
-
-        from gcs_planner.dem import TerrainFiles
-        from gcs_planner.errors import GcsPlannerError
-        from gcs_planner.scenario import Scenario
-
         plan = resolve_function(plan_function)
-        terrain_files = TerrainFiles(None if terrain_dir is None else Path(terrain_dir),
-                                     confined=True)
+        terrain_files = confined_terrain(terrain_dir)
     except Exception as exc:
         conn.send(("broken", f"cannot load the planner {plan_function}: {exc}"))
         return
@@ -91,38 +93,66 @@ def worker_main(conn: Connection, stop: Any, plan_function: str, nice: int,
         if message is None:
             return
         job_id, scenario_doc = message
-        last_sent = 0.0
-        last_progress: dict[str, Any] | None = None
 
-        def progress(report: Any, job_id: str = job_id) -> None:
-            nonlocal last_sent, last_progress
-            last_progress = finite(
-                report.model_dump(mode="json") if hasattr(report, "model_dump") else dict(report)
-            )
-            now = time.monotonic()
-            final = last_progress.get("generation") == last_progress.get("generations")
-            if final or now - last_sent >= progress_interval_s:
-                last_sent = now
-                conn.send(("progress", job_id, last_progress))
+        def send_progress(report: dict[str, Any], job_id: str = job_id) -> None:
+            conn.send(("progress", job_id, report))
 
         def should_stop() -> bool:
             return bool(stop.value) or os.getppid() != parent
 
+        kind, payload, last_progress = plan_job(plan, scenario_doc, terrain_files,
+                                                send_progress, should_stop, progress_interval_s)
         try:
-            try:
-                scenario = Scenario.from_dict(scenario_doc, terrain_files=terrain_files)
-                result = plan(scenario, progress=progress, should_stop=should_stop)
-                reply: tuple[Any, ...] = ("done", job_id, finite(result.to_dict()),
-                                          last_progress)
-            except GcsPlannerError as exc:
-                reply = ("failed", job_id, str(exc), last_progress)
-            except Exception as exc:
-                traceback.print_exc(file=sys.stderr)
-                reply = ("failed", job_id, f"internal error: {type(exc).__name__}: {exc}",
-                         last_progress)
-            conn.send(reply)
+            conn.send((kind, job_id, payload, last_progress))
         except (BrokenPipeError, EOFError, OSError):
             return
+
+
+def plan_job(plan: Callable[..., Any], scenario_doc: dict[str, Any], terrain_files: Any,
+             send_progress: Callable[[dict[str, Any]], None], should_stop: Callable[[], bool],
+             progress_interval_s: float) -> tuple[str, Any, dict[str, Any] | None]:
+    """Plan one job where it runs (a worker process, a Dask worker): ``("done", result,
+    last progress)`` or ``("failed", message, last progress)``. Progress reports are handed to
+    ``send_progress`` at most every ``progress_interval_s`` (the final one always), as JSON."""
+    from gcs_planner.errors import GcsPlannerError
+    from gcs_planner.scenario import Scenario
+
+    last_sent = 0.0
+    last_progress: dict[str, Any] | None = None
+
+    def progress(report: Any) -> None:
+        nonlocal last_sent, last_progress
+        last_progress = finite(
+            report.model_dump(mode="json") if hasattr(report, "model_dump") else dict(report)
+        )
+        now = time.monotonic()
+        final = last_progress.get("generation") == last_progress.get("generations")
+        if final or now - last_sent >= progress_interval_s:
+            last_sent = now
+            send_progress(last_progress)
+
+    try:
+        scenario = Scenario.from_dict(scenario_doc, terrain_files=terrain_files)
+        result = plan(scenario, progress=progress, should_stop=should_stop)
+        return "done", finite(result.to_dict()), last_progress
+    except GcsPlannerError as exc:
+        return "failed", str(exc), last_progress
+    except Exception as exc:
+        traceback.print_exc(file=sys.stderr)
+        return "failed", f"internal error: {type(exc).__name__}: {exc}", last_progress
+
+
+def outcome_of(kind: str, payload: Any, last_progress: dict[str, Any] | None, *,
+               stopping: bool) -> Outcome:
+    """The Outcome of a job's reply (:func:`plan_job`); ``stopping``: a stop was asked."""
+    if kind == "done":
+        result: dict[str, Any] = payload
+        if stopping or result.get("stopped_early"):
+            return Outcome("cancelled", result, None, last_progress)
+        return Outcome("succeeded", result, None, last_progress)
+    if stopping:
+        return Outcome("cancelled", None, "cancelled", last_progress)
+    return Outcome("failed", None, str(payload), last_progress)
 
 
 def _read_pipe(conn: Connection, loop: asyncio.AbstractEventLoop,
@@ -146,6 +176,26 @@ class Outcome:
     result: dict[str, Any] | None = None
     error: str | None = None
     progress: dict[str, Any] | None = None
+
+
+class PlannerSlot(Protocol):
+    """Where one job at a time runs: a local worker process (:class:`WorkerSlot`) or a slot
+    of a Dask cluster (api/dask_executor.py)."""
+
+    index: int
+    job_id: str | None
+
+    async def start(self) -> None: ...
+
+    async def ensure_started(self) -> None: ...
+
+    async def close(self) -> None: ...
+
+    def request_stop(self) -> None: ...
+
+    async def run(self, job_id: str, scenario: dict[str, Any],
+                  on_progress: Callable[[dict[str, Any]], None],
+                  cancelled: Callable[[], bool] = ...) -> Outcome: ...
 
 
 class WorkerStartError(RuntimeError):
@@ -295,16 +345,9 @@ class WorkerSlot:
                 if kind == "progress" and message[1] == job_id:
                     last_progress = message[2]
                     on_progress(message[2])
-                elif kind == "done" and message[1] == job_id:
-                    result: dict[str, Any] = message[2]
-                    final = message[3] or last_progress
-                    if self._stop.value or result.get("stopped_early"):
-                        return Outcome("cancelled", result, None, final)
-                    return Outcome("succeeded", result, None, final)
-                elif kind == "failed" and message[1] == job_id:
-                    if self._stop.value:
-                        return Outcome("cancelled", None, "cancelled", message[3] or last_progress)
-                    return Outcome("failed", None, str(message[2]), message[3] or last_progress)
+                elif kind in ("done", "failed") and message[1] == job_id:
+                    return outcome_of(kind, message[2], message[3] or last_progress,
+                                      stopping=bool(self._stop.value))
                 elif kind == "dead":
                     stopping = bool(self._stop.value)
                     self.kill()
