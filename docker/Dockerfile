@@ -3,6 +3,9 @@
 #   docker build -f docker/Dockerfile -t gcs-planner .        (from the repository root)
 #   docker run --rm -p 127.0.0.1:8000:8000 -v gcs-data:/data gcs-planner
 # Jobs, results and upload outcomes live in /data/jobs.sqlite3 (a volume: they survive restarts).
+# The same image runs a Dask scheduler or worker (`dask scheduler`, `dask worker`: the cluster
+# extra is in the lock) for GCS_EXECUTOR=dask://... (docker/compose.yaml, docs/deploy.md);
+# /terrain is where compose mounts the DEMs the instances and the workers share.
 
 FROM python:3.11-slim AS build
 ENV PIP_DISABLE_PIP_VERSION_CHECK=1
@@ -27,7 +30,7 @@ ENV PATH=/opt/gcs-planner/venv/bin:$PATH \
     GCS_STORE=sqlite:////data/jobs.sqlite3
 RUN groupadd --system --gid 10001 gcs \
  && useradd --system --uid 10001 --gid gcs --home-dir /data --no-create-home --shell /usr/sbin/nologin gcs \
- && mkdir -p /data && chown gcs:gcs /data
+ && mkdir -p /data /terrain && chown gcs:gcs /data /terrain
 # the same path as in the build stage, on the same base image: the venv moves as it is
 COPY --from=build /opt/gcs-planner/venv /opt/gcs-planner/venv
 COPY --chown=gcs:gcs scenarios /opt/gcs-planner/scenarios
