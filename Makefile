@@ -4,8 +4,10 @@
 # ./.venv, made here with `python3 -m venv` (so a system Python with PEP 668 works too). It is
 # installed from the hashed lock files, requirements/run.lock (`make run` and the benches) or
 # requirements/dev.lock (`make test`, `make lint`; it holds run.lock's pins and the test tools),
-# then the project itself, editable and without dependencies. A stamp in the environment records
-# each install: a second `make test` installs nothing until a lock or pyproject.toml changes.
+# then the project itself, editable and without dependencies, and `gcs-planner warmup` fills
+# numba's cache with the planner's compiled kernels (so that no plan compiles them). A stamp in
+# the environment records each install: a second `make test` installs nothing until a lock or
+# pyproject.toml changes.
 #   make lock           re-solve both locks after a change to pyproject.toml (keeps other pins)
 #   make lock-upgrade   the same, every package moved to its newest release
 #   make test-latest    the suite against the newest releases, in .venv-latest (not in CI)
@@ -28,11 +30,13 @@ $(PY):
 $(RUN_STAMP): requirements/run.lock pyproject.toml | $(PY)
 	$(PIP) install -q --require-hashes -r requirements/run.lock
 	$(PIP) install -q --no-deps -e .
+	$(VENV)/bin/gcs-planner warmup
 	touch $@
 
 $(DEV_STAMP): requirements/dev.lock pyproject.toml | $(PY)
 	$(PIP) install -q --require-hashes -r requirements/dev.lock
 	$(PIP) install -q --no-deps -e .
+	$(VENV)/bin/gcs-planner warmup
 	touch $@ $(RUN_STAMP)
 
 install: $(RUN_STAMP)

@@ -6,7 +6,8 @@ engine (GCS_PLANNER_KERNELS=numpy).
 
 Prints medians over ``repeats`` fresh processes (wall-clock seconds):
 - "first plan - warm plan": in one new process, the first plan() (which imports numba and loads
-  the cached kernels) minus a second plan() of the same scenario with another seed;
+  the cached kernels) minus a second plan() of the same scenario with another seed, wall-clock
+  and CPU seconds (the CPU figure is less disturbed by other load on the machine);
 - the whole `gcs-planner plan SCENARIO --quiet` command, kernels on and off;
 - with an empty cache directory (NUMBA_CACHE_DIR): the compile, once.
 """
@@ -30,17 +31,19 @@ t0 = time.perf_counter()
 from gcs_planner import load_scenario, plan
 t1 = time.perf_counter()
 s = load_scenario({path!r})
-a = time.perf_counter(); plan(s); b = time.perf_counter()
-plan(s.with_planner(seed=2)); c = time.perf_counter()
-print(t1 - t0, b - a, c - b)
+a, ca = time.perf_counter(), time.process_time(); plan(s)
+b, cb = time.perf_counter(), time.process_time(); plan(s.with_planner(seed=2))
+c, cc = time.perf_counter(), time.process_time()
+print(t1 - t0, b - a, c - b, (cb - ca) - (cc - cb))
 """
 
 
-def in_process(path: Path, env: dict[str, str]) -> tuple[float, float, float]:
+def in_process(path: Path, env: dict[str, str]) -> tuple[float, float, float, float]:
+    """(import seconds, first plan, second plan, first - second in CPU seconds)."""
     out = subprocess.run([sys.executable, "-c", IN_PROCESS.format(path=str(path))], env=env,
                          capture_output=True, text=True, check=True).stdout.split()
-    imports, first, second = (float(v) for v in out)
-    return imports, first, second
+    imports, first, second, cpu = (float(v) for v in out)
+    return imports, first, second, cpu
 
 
 def command(path: Path, env: dict[str, str]) -> float:
@@ -64,13 +67,14 @@ def main() -> int:
     subprocess.run([sys.executable, "-m", "gcs_planner", "warmup"], env=env, check=True,
                    capture_output=True)
     rows: dict[str, list[float]] = {k: [] for k in (
-        "first", "second", "imports", "numpy first", "numpy second", "cli", "cli numpy")}
+        "first", "second", "cpu", "imports", "numpy first", "numpy second", "cli", "cli numpy")}
     for _ in range(args.repeats):
-        imports, first, second = in_process(path, env)
+        imports, first, second, cpu = in_process(path, env)
         rows["imports"].append(imports)
         rows["first"].append(first)
         rows["second"].append(second)
-        _, first, second = in_process(path, numpy_env)
+        rows["cpu"].append(cpu)
+        _, first, second, _ = in_process(path, numpy_env)
         rows["numpy first"].append(first)
         rows["numpy second"].append(second)
         rows["cli"].append(command(path, env))
@@ -79,7 +83,7 @@ def main() -> int:
     print(f"{os.cpu_count()} cores, load {' '.join(f'{v:.2f}' for v in os.getloadavg())}; "
           f"{args.scenario}, medians of {args.repeats} fresh processes (s)")
     print(f"kernels, warm cache: first plan {m['first']:.3f}, warm plan {m['second']:.3f}, "
-          f"first - warm {m['first'] - m['second']:.3f}")
+          f"first - warm {m['first'] - m['second']:.3f} (CPU {m['cpu']:.3f})")
     print(f"numpy engine:        first plan {m['numpy first']:.3f}, warm plan "
           f"{m['numpy second']:.3f}, first - warm {m['numpy first'] - m['numpy second']:.3f}")
     print(f"gcs-planner plan --quiet: {m['cli']:.3f} with the kernels, {m['cli numpy']:.3f} "

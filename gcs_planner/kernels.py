@@ -29,12 +29,45 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import sys
 import weakref
 from typing import Any
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
+
+
+def _import_numba_without_blas_probe() -> None:
+    """Import numba's array library (``numba.np.arraymath``) with its BLAS probe answered "no".
+
+    When that library first loads (as the first kernel comes out of the cache) it probes for
+    BLAS by importing scipy.linalg: 0.2 s, a third of what a process's first plan paid for the
+    kernels. The kernels call no BLAS routine; the probe's answer only decides whether numba
+    compiles np.correlate and np.convolve with BLAS or as a loop, and numba's BLAS functions
+    (np.dot, np.linalg) still import scipy when a function that calls them is compiled. The
+    probe runs as usual when scipy.linalg is loaded already (nothing to save) or numba's layout
+    differs from the one this was written for."""
+    import numba.np.linalg as linalg
+
+    probe = getattr(linalg, "ensure_blas", None)
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules or probe is None:
+        return
+
+    def not_probed() -> None:
+        raise ImportError("BLAS not probed (gcs_planner.kernels)")
+
+    linalg.ensure_blas = not_probed
+    try:
+        import numba.np.arraymath as arraymath
+    finally:
+        linalg.ensure_blas = probe
+    if getattr(arraymath, "ensure_blas", None) is not_probed:
+        arraymath.ensure_blas = probe  # type: ignore[attr-defined]
+
+
+_import_numba_without_blas_probe()
+
+from numba import njit  # noqa: E402
 
 FloatArray = NDArray[np.float64]
 

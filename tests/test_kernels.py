@@ -6,6 +6,9 @@ DEM-backed terrains, with and without clearance, fixed points and headings."""
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -322,3 +325,15 @@ def test_the_compiled_dominance_counts_are_the_priority_dominance_of_every_pair(
         metrics = np.column_stack([objectives, violations.astype(float)])
         expected = waypoint_dominates(metrics[:, None, :], metrics[None, :, :]).sum(axis=0)
         np.testing.assert_array_equal(dominance_counts(metrics), expected)
+
+
+def test_a_new_process_plans_with_the_kernels_without_importing_scipy_linalg() -> None:
+    """numba's BLAS probe imports scipy.linalg when its array library loads, 0.2 s of every
+    process's first plan; the kernels need no BLAS, so loading them skips the probe."""
+    code = ("import sys\nfrom gcs_planner import load_scenario, plan\n"
+            "plan(load_scenario(sys.argv[1]).with_planner(generations=2))\n"
+            "print(sorted(m for m in ('numba', 'scipy.linalg') if m in sys.modules))")
+    env = {k: v for k, v in os.environ.items() if k != "GCS_PLANNER_KERNELS"}
+    done = subprocess.run([sys.executable, "-c", code, str(ROOT / "scenarios" / "paper-7.json")],
+                          env=env, capture_output=True, text=True, check=True)
+    assert done.stdout.strip().splitlines()[-1] == "['numba']"

@@ -104,7 +104,8 @@ def summary(result: PlanResult) -> str:
         f"FA f4      {m['altitude']:.4f}   (< {prefs.altitude})",
         f"violations turn {m['turn_violations']}, slope {m['slope_violations']}, "
         f"terrain {m['terrain_violations']}, map {m['map_violations']}",
-        f"G_c {gen('constraints')}, G_s {gen('primary')}, G_t {gen('all')}",
+        ("G_c, G_s, G_t: none (no generation ran)" if result.parameters["generations"] == 0
+         else f"G_c {gen('constraints')}, G_s {gen('primary')}, G_t {gen('all')}"),
         f"waypoints  {len(result.path)} ({len(result.fixed_points)} fixed points)",
         f"elapsed    {result.elapsed_s:.3f} s",
         *safety_lines(result),

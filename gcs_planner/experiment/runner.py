@@ -43,8 +43,10 @@ def run_task(payload: dict[str, Any]) -> dict[str, Any]:
     kept at full precision (JSON writes their repr), so a record's path re-evaluates to its
     metrics exactly (:func:`reevaluate`)."""
     from gcs_planner.planners import plan  # registers every algorithm in the worker too
+    from gcs_planner.planners.separate_jade import load_kernels
 
     scenario = Scenario.from_dict(payload["scenario"])
+    load_kernels()  # a worker's first run: not in its ET
     cpu0 = time.process_time()
     result = plan(scenario)
     cpu_s = time.process_time() - cpu0

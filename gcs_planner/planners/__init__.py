@@ -30,7 +30,7 @@ from gcs_planner.planners.registry import (
     legwise,
     register,
 )
-from gcs_planner.planners.separate_jade import SeparateJADE
+from gcs_planner.planners.separate_jade import SeparateJADE, load_kernels
 from gcs_planner.result import PlanResult
 from gcs_planner.scenario import Scenario
 
@@ -54,7 +54,10 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
     called after every generation; ``should_stop`` is polled before every step and, when it
     answers true, the best path found so far is returned with ``stopped_early``.
     ``algorithm`` replaces the registry's ``planner.algorithm`` (e.g. separate-jade-plus with
-    other settings, :func:`gcs_planner.planners.plus.algorithm`)."""
+    other settings, :func:`gcs_planner.planners.plus.algorithm`). The compiled kernels are
+    loaded before the clock starts (once per process, :func:`.separate_jade.load_kernels`), so
+    ``elapsed_s`` and a time budget count the planning only."""
+    load_kernels()
     t0 = time.perf_counter()
     settings = scenario.planner
     if algorithm is None:

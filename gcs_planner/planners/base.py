@@ -395,7 +395,9 @@ def run(solver: Solver, termination: Termination, *, progress: ProgressCallback 
     initial population competes for the kept path too. After every generation the kept path's
     metrics go into the history and the convergence generations (G_c, G_s, G_t: the first
     generation whose path, as :meth:`Selection.converged` keeps it, meets the constraints /
-    also PLR and PKill / also every preference), and ``progress`` is called with
+    also PLR and PKill / also every preference; 1-based as SPEC §2.12 counts them, so the
+    initial population's row, generation 0, sets none: a run whose steps end before
+    generation 1 has none), and ``progress`` is called with
     ``total_generations`` as the planned count. ``started``: the clock reading the budget counts
     from (default: now)."""
     t0 = clock() if started is None else started
@@ -408,7 +410,7 @@ def run(solver: Solver, termination: Termination, *, progress: ProgressCallback 
 
     def record(generation: int) -> None:
         for name, hit in zip(hits, selection.converged(), strict=True):
-            if hit and hits[name] is None:
+            if hit and hits[name] is None and generation >= 1:  # 1-based (SPEC §2.12)
                 hits[name] = generation
         history.append(history_entry(generation, selection.metrics))
 

@@ -15,6 +15,7 @@ reference and compute the same generations from the same random numbers.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Literal
 
@@ -332,7 +333,7 @@ def warm_up() -> tuple[float, str]:
     install; a plan does it on first use otherwise."""
     import time
 
-    from gcs_planner.evaluation import evaluate_paths, kernels_enabled
+    from gcs_planner.evaluation import Preferences, evaluate_paths, kernels_enabled, select_final
     from gcs_planner.scenario import Scenario
 
     t0 = time.perf_counter()
@@ -351,6 +352,17 @@ def warm_up() -> tuple[float, str]:
                         rng=np.random.default_rng(0))
     pop = jade.initialize()  # the local functions
     jade.step()  # a generation
-    evaluate_paths(problem, pop.paths)  # the global functions
+    metrics = evaluate_paths(problem, pop.paths)  # the global functions
+    select_final(metrics, Preferences())  # the selection of a kept path
+    kernels.dominance_counts(metrics)  # the whole-path planners' ranking
     cache = getattr(getattr(kernels.global_batch, "_cache", None), "cache_path", "")
     return time.perf_counter() - t0, str(cache)
+
+
+@functools.cache
+def load_kernels() -> float:
+    """:func:`warm_up` once per process; the seconds it took. :func:`gcs_planner.plan` calls it
+    before its clock starts, so that neither a plan's ``elapsed_s`` nor its time budget pays for
+    loading numba and the kernels (once per process; the compilation too when the cache is
+    cold)."""
+    return warm_up()[0]

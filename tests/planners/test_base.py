@@ -103,8 +103,17 @@ def test_steps_of_generation_0_make_one_history_row_with_the_state_at_their_end(
     outcome = run(solver, MaxGenerations(5))
     assert [h["generation"] for h in outcome.history] == [0, 1]
     assert outcome.history[0]["path_length_ratio"] == 1.1
-    assert outcome.convergence == {"constraints": 0, "primary": 0, "all": 0}
+    # generations count from 1 (SPEC §2.12): the seeds' success shows at the first generation
+    assert outcome.convergence == {"constraints": 1, "primary": 1, "all": 1}
     assert outcome.stopped_by == "script over"
+
+
+def test_a_run_that_ends_before_its_first_generation_has_no_convergence_generation() -> None:
+    solver = Scripted([(0, pop(FEASIBLE_LONG)), (0, pop(SUCCESS))], records_initial=True)
+    outcome = run(solver, MaxGenerations(5))
+    assert outcome.generations_run == 0
+    assert [h["generation"] for h in outcome.history] == [0]
+    assert outcome.convergence == {"constraints": None, "primary": None, "all": None}
 
 
 def test_patience_restarts_after_stalled_generations_then_stops_at_the_next_stall() -> None:

@@ -1,12 +1,15 @@
 import json
+import time
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from gcs_planner import ALGORITHMS, load_scenario, plan
 from gcs_planner.cli import main
+from gcs_planner.cli.plan import summary
 from gcs_planner.evaluation import G1, Preferences, Problem, evaluate_paths
 from gcs_planner.fixed_points import plan_route
 from gcs_planner.planners.base import run
@@ -73,6 +76,26 @@ def test_the_time_budget_returns_the_best_path_found_so_far() -> None:
     assert result.extra["plus"]["generations_run"] == 0
     assert not result.stopped_early  # only a stop request is an early stop
     assert result.success  # the seed already flies
+    # no generation ran, so none is the first to meet anything (SPEC §2.12 counts from 1)
+    assert result.convergence == {"constraints": None, "primary": None, "all": None}
+    assert "G_c, G_s, G_t: none (no generation ran)" in summary(result)
+
+
+def test_the_plans_clock_starts_after_the_kernels_are_loaded(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import gcs_planner.planners as planners
+
+    order: list[str] = []
+    real_clock = time.perf_counter
+
+    def clock() -> float:
+        order.append("clock")
+        return real_clock()
+
+    monkeypatch.setattr(planners, "load_kernels", lambda: order.append("kernels"))
+    monkeypatch.setattr(planners, "time", SimpleNamespace(perf_counter=clock))
+    plan(scenario("paper-7", time_budget_s=1e-9))
+    assert order[0] == "kernels" and order.count("kernels") == 1
 
 
 def test_a_stop_request_ends_the_evolution_and_progress_is_reported() -> None:
