@@ -8,6 +8,7 @@ constraint violation counts g1..g4. Every choice the paper leaves open is made a
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass, replace
@@ -347,9 +348,15 @@ def kernels_enabled() -> bool:
     false."""
     if os.environ.get("GCS_PLANNER_KERNELS", "numba").lower() == "numpy":
         return False
+    return bool(_kernels_module().ENABLED)
+
+
+@functools.cache
+def _kernels_module() -> Any:
+    """gcs_planner.kernels, imported on first use (it imports numba)."""
     from gcs_planner import kernels
 
-    return kernels.ENABLED
+    return kernels
 
 
 def _resolve_points(points: list[list[float]], terrain: Terrain) -> FloatArray:
@@ -583,9 +590,10 @@ def select_final(metrics: FloatArray, prefs: Preferences | None = None) -> int:
     the kernels are off; :func:`select_final_numpy` is the reference."""
     if not kernels_enabled():
         return select_final_numpy(metrics, prefs)
-    from gcs_planner import kernels
-
-    rows = np.require(metrics, dtype=np.float64, requirements=["C", "W"])
+    kernels = _kernels_module()
+    rows = metrics if (metrics.dtype == np.float64 and metrics.flags.c_contiguous
+                       and metrics.flags.writeable) else np.require(
+        metrics, dtype=np.float64, requirements=["C", "W"])
     limits = _NO_PREFERENCES if prefs is None else prefs.as_array
     return int(kernels.select_index(rows, limits, prefs is not None, SELECTION_V))
 
@@ -635,10 +643,7 @@ def meets(metrics: FloatArray, prefs: Preferences) -> tuple[BoolArray, BoolArray
     """(constraints, primary, all) of SPEC §2.12 for metrics (..., 8): constraints all zero;
     also PLR and PKill; also RRD and FA. ``all`` is a successful run."""
     if metrics.ndim == 1:  # one path: plain floats are faster than array operations
-        f1, f2, f3, f4, *g = metrics.tolist()
-        c = not any(v > 0 for v in g)
-        p = c and f1 < prefs.path_length_ratio and f2 <= prefs.kill
-        a = p and f3 < prefs.radar and f4 < prefs.altitude
+        c, p, a = meets_one(metrics, prefs)
         return np.array(c), np.array(p), np.array(a)
     constraints: BoolArray = ~np.any(metrics[..., G1:] > 0, axis=-1)
     primary: BoolArray = (
@@ -650,6 +655,16 @@ def meets(metrics: FloatArray, prefs: Preferences) -> tuple[BoolArray, BoolArray
         primary & (metrics[..., F3] < prefs.radar) & (metrics[..., F4] < prefs.altitude)
     )
     return constraints, primary, success
+
+
+def meets_one(row: FloatArray, prefs: Preferences) -> tuple[bool, bool, bool]:
+    """:func:`meets` of one path's metrics (8,), as plain booleans (the run loop asks after
+    every step)."""
+    f1, f2, f3, f4, *g = row.tolist()
+    c = not any(v > 0 for v in g)
+    p = c and f1 < prefs.path_length_ratio and f2 <= prefs.kill
+    a = p and f3 < prefs.radar and f4 < prefs.altitude
+    return c, p, a
 
 
 def metrics_dict(row: FloatArray) -> dict[str, float]:

@@ -406,9 +406,10 @@ def _piece_bounds(p0: FloatArray, p1: FloatArray, g0: FloatArray, g1: FloatArray
     whose ends are g0, g1 (n,) above the terrain and d0, d1 (n, A) from the anchors (module
     docstring): each bound is convex in t, so its least is at one of a few candidates."""
     length = np.hypot(p1[:, 0] - p0[:, 0], p1[:, 1] - p0[:, 1])
-    j = np.argmin(np.minimum(d0, d1), axis=1)[:, None]  # the anchor nearest the piece
-    r0 = s * np.take_along_axis(d0, j, axis=1)[:, 0]
-    dr = s * np.take_along_axis(d1, j, axis=1)[:, 0] - r0
+    rows = np.arange(len(length))
+    j = np.argmin(np.minimum(d0, d1), axis=1)  # the anchor nearest the piece
+    r0 = s * d0[rows, j]
+    dr = s * d1[rows, j] - r0
     slope = resolution.roughness == "slope" and resolution.bound > 0
     bend = (resolution.slope_between(p0, p1) if slope else resolution.bound) * length
     a = 0.5 * resolution.bound * length**2  # the t (1 - t) coefficient of a bend bound
@@ -433,15 +434,15 @@ def _piece_bounds(p0: FloatArray, p1: FloatArray, g0: FloatArray, g1: FloatArray
     chord = r0[:, None] + ts * dr[:, None]
     required = np.minimum(big_t, chord)
     margin = height - required
-    km = np.argmin(margin, axis=1)[:, None]
+    km = np.argmin(margin, axis=1)
     # {t: required = T} is one end of the piece: its least height is at a candidate
     full = chord >= big_t if big_t > 0 else chord > ROUNDING
     beyond = np.where(full, height, np.inf)
-    kh = np.argmin(beyond, axis=1)[:, None]
-    ka = np.argmin(height, axis=1)[:, None]
+    kh = np.argmin(beyond, axis=1)
+    ka = np.argmin(height, axis=1)
 
     def at(values: FloatArray, k: IntArray) -> FloatArray:
-        out: FloatArray = np.take_along_axis(values, k, axis=1)[:, 0]
+        out: FloatArray = values[rows, k]
         return out
 
     return _Bounds(at(margin, km), at(ts, km), at(required, km), at(beyond, kh), at(ts, kh),

@@ -18,6 +18,7 @@ one does).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from weakref import WeakKeyDictionary
@@ -287,13 +288,27 @@ def terrain_may_reach(problem: Problem, level: float) -> bool:
     if isinstance(terrain, Grid):
         return _grid_summary(terrain)[0] >= level  # bilinear: the maximum is at a node
     if isinstance(terrain, Shekel):
-        coarse = Raster.over(b, max(b[0, 1] - b[0, 0], b[1, 1] - b[1, 0]) / 40)
-        gx, gy = np.meshgrid(coarse.xs, coarse.ys)
-        r = np.hypot(gx.reshape(-1, 1) - terrain.a1, gy.reshape(-1, 1) - terrain.a2)
-        near = np.maximum(r - coarse.half_diagonal, 0.0)
-        upper = (terrain.scale / (near**2 + terrain.c)).sum(axis=-1)
-        return float(upper.max()) >= level
+        table = np.concatenate([terrain.a1, terrain.a2, terrain.c, [terrain.scale],
+                                np.asarray(b[:2], dtype=np.float64).reshape(-1)])
+        return _shekel_ceiling(table.tobytes()) >= level
     return True  # unknown terrain: look at the raster
+
+
+@functools.lru_cache(maxsize=64)
+def _shekel_ceiling(key: bytes) -> float:
+    """An upper bound of a Shekel terrain over a map: the peaks' (a1, a2, c), the scale and
+    the map's x, y bounds as float64 bytes (each term bounded over coarse cells). Cached: a
+    plan asks twice, and the plans of one scenario ask again (3 ms each on the paper's map)."""
+    values = np.frombuffer(key, dtype=np.float64)
+    n = (len(values) - 5) // 3
+    a1, a2, c, scale = values[:n], values[n:2 * n], values[2 * n:3 * n], values[3 * n]
+    b = values[3 * n + 1:].reshape(2, 2)
+    coarse = Raster.over(b, max(b[0, 1] - b[0, 0], b[1, 1] - b[1, 0]) / 40)
+    gx, gy = np.meshgrid(coarse.xs, coarse.ys)
+    r = np.hypot(gx.reshape(-1, 1) - a1, gy.reshape(-1, 1) - a2)
+    near = np.maximum(r - coarse.half_diagonal, 0.0)
+    upper = (scale / (near**2 + c)).sum(axis=-1)
+    return float(upper.max())
 
 
 def connected_components(n: int, a: IntArray, b: IntArray) -> IntArray:

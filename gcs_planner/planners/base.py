@@ -30,7 +30,7 @@ from gcs_planner.evaluation import (
     Preferences,
     Problem,
     evaluate_paths,
-    meets,
+    meets_one,
     metrics_dict,
     select_final,
 )
@@ -113,22 +113,21 @@ class FinalSelection:
             k = select_final(pop.metrics, self.prefs)
             self._paper = pop.metrics[select_final(pop.metrics)].copy()
         else:
-            j = select_final(np.vstack([self._paper[None, :], pop.metrics])) - 1
+            j = select_final(np.concatenate([self._paper[None, :], pop.metrics])) - 1
             if j >= 0:
                 self._paper = pop.metrics[j].copy()
-            k = select_final(np.vstack([self.metrics[None, :], pop.metrics]), self.prefs) - 1
+            k = select_final(np.concatenate([self.metrics[None, :], pop.metrics]),
+                             self.prefs) - 1
             if k < 0:
                 return False
         self.path, self.metrics, self.fixed = pop.paths[k].copy(), pop.metrics[k].copy(), pop.fixed
         return True
 
     def meets(self) -> tuple[bool, bool, bool]:
-        c, p, a = meets(self.metrics, self.prefs)
-        return bool(c), bool(p), bool(a)
+        return meets_one(self.metrics, self.prefs)
 
     def converged(self) -> tuple[bool, bool, bool]:
-        c, p, a = meets(self._paper, self.prefs)
-        return bool(c), bool(p), bool(a)
+        return meets_one(self._paper, self.prefs)
 
 
 class Solver(Protocol):
