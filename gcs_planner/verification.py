@@ -414,7 +414,9 @@ def _piece_bounds(p0: FloatArray, p1: FloatArray, g0: FloatArray, g1: FloatArray
     bend = (resolution.slope_between(p0, p1) if slope else resolution.bound) * length
     a = 0.5 * resolution.bound * length**2  # the t (1 - t) coefficient of a bend bound
     h0, h1 = p0[:, 2] - g0, p1[:, 2] - g1
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # a piece too short for its bend term (a ~ length^2 below 1e-308) overflows to +-inf,
+    # which the clip below takes to an end, as it does the divisions by zero
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         # the ends, where the ramp's chord reaches T, and the least of the height bound alone
         # and less the ramp's chord
         t_ramp = (big_t - r0) / dr

@@ -1,6 +1,7 @@
 import itertools
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -424,3 +425,17 @@ def test_a_shallow_landing_the_coarse_sampling_cannot_prove_is_proved_clear_by_r
     assert v.collision_free
     margin, _, _ = brute_force(problem, path)
     assert margin - v.terrain_error_bound - 1e-9 <= v.terrain_margin <= margin + 1e-12
+
+
+def test_a_piece_too_short_for_its_bend_term_is_bounded_at_its_ends_without_a_warning() -> None:
+    from gcs_planner.verification import Resolution, _piece_bounds
+
+    # a = K length^2 / 2 is ~1e-320 here: -b / (2a) overflows, as a division by zero would
+    resolution = Resolution(step=0.1, error_bound=0.01, roughness="curvature", bound=2.0)
+    p0, p1 = np.array([[0.0, 1.0, 0.5]]), np.array([[1e-160, 1.0, 0.5]])
+    far = np.array([[3.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        bound = _piece_bounds(p0, p1, np.array([0.1]), np.array([0.2]), far, far, 0.5, 0.1,
+                              resolution)
+    assert bound.height.tolist() == [0.1] and bound.t_height.tolist() == [0.0]
