@@ -162,6 +162,7 @@ def test_an_upload_that_fails_part_way_leaves_the_previous_mission_and_the_outco
     with MockAutopilot(flavour="ardupilot",
                        faults=Faults(result="NO_SPACE", result_seq=3, result_times=1)) as mock:
         mock.set_mission(previous)
+        before = mock.mission()  # as the vehicle keeps it
         outcome = finished_upload(client, start(client, job["id"], mock.endpoint))
         held = mock.mission()
     assert outcome["status"] == "failed" and outcome["ack"] == "MAV_MISSION_NO_SPACE"
@@ -169,7 +170,10 @@ def test_an_upload_that_fails_part_way_leaves_the_previous_mission_and_the_outco
     assert "at item 3" in outcome["error"]
     assert outcome["error"].endswith(f"the vehicle holds its previous mission again: its "
                                      f"previous mission ({len(previous)} items) was restored")
-    assert compare_items(previous, held, flavour="ardupilot") == []
+    # the restore sends back what was read from the vehicle, which keeps it as it keeps any
+    # upload: ArduPilot truncates altitudes to whole centimetres, so an altitude kept as
+    # 18.9499989 comes back as 18.94 (compare_items applies that storage to ``before``)
+    assert compare_items(before, held, flavour="ardupilot") == []
 
 
 def test_an_upload_that_fails_part_way_can_leave_the_vehicle_cleared_and_says_so(
