@@ -25,6 +25,7 @@ entries to delete, and the list is to be emptied, not extended.
 from __future__ import annotations
 
 import ast
+import functools
 from collections import defaultdict
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -116,9 +117,11 @@ def enclosing_packages(imported: str, importer: str) -> Iterator[str]:
             yield parent
 
 
+@functools.cache
 def build_graph(source: Path = SOURCE) -> tuple[Graph, Graph]:
     """(module -> modules of the package that it imports, module -> other modules it imports)
-    for the package in directory ``source``."""
+    for the package in directory ``source``; read once a directory (the tests do not change
+    it), so callers must not modify the graphs."""
     files = {module_name(p, source): p for p in source.rglob("*.py")}
     modules = set(files)
     ours: Graph = {m: set() for m in modules}
