@@ -111,13 +111,13 @@ def api_job(service: Any, job: str) -> dict[str, Any]:
     return doc
 
 
-def start_service(tmp: Path, **settings: Any) -> ServiceProcess:
+def start_service(tmp: Path, *, workers: int = 2, **settings: Any) -> ServiceProcess:
     """The service on loopback: two workers, every generation's progress reported (paper-30
     plans its 100 generations in a fraction of a second on a fast machine); ``settings``
     replace these."""
     settings = {"upload_timeout_s": 3, "progress_interval_s": 0, "worker_nice": 0, **settings}
     return ServiceProcess(tmp / "jobs.sqlite3", log=tmp / "service.log",
-                          args=("--workers", "2"), **settings).start(timeout=90)
+                          args=("--workers", str(workers)), **settings).start(timeout=90)
 
 
 @contextlib.contextmanager

@@ -16,7 +16,7 @@ pytestmark = [needs_chromium, pytest.mark.network, pytest.mark.slow]
 #: A plan no machine finishes before the page cancels it: paper-60 with 200 paths plans the
 #: default cap of 2000 generations in about 10 s here, this many in minutes.
 LONG_GENERATIONS = 100_000
-SERVICE_SETTINGS = {"max_generations": LONG_GENERATIONS, "progress_interval_s": 0.1}
+SERVICE_SETTINGS = {"max_generations": LONG_GENERATIONS, "progress_interval_s": 0.1, "workers": 1}
 
 
 def test_a_long_plan_is_cancelled_from_the_page_and_keeps_its_best_path(

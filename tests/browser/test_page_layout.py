@@ -162,7 +162,8 @@ def tile_server() -> Iterator[str]:
 def test_with_a_tile_server_the_map_is_in_latitude_longitude_over_its_tiles(
         browser: Browser, tile_server: str, tmp_path: Path) -> None:
     Tiles.served.clear()
-    service = start_service(tmp_path, tile_url=f"http://{tile_server}/{{z}}/{{x}}/{{y}}.png",
+    service = start_service(tmp_path, workers=1,
+                            tile_url=f"http://{tile_server}/{{z}}/{{x}}/{{y}}.png",
                             tile_attribution="test tiles")
     context = browser.new_context(viewport={"width": 1280, "height": 800})
     recorder = Recorder(service.url, allowed_hosts={tile_server})
@@ -192,7 +193,7 @@ def test_chromium_runs_with_the_flags_that_keep_it_off_the_network() -> None:
 
 def test_a_service_with_an_api_key_asks_for_it_once_and_the_page_then_works(
         browser: Browser, tmp_path: Path) -> None:
-    service = start_service(tmp_path, api_key="sesame")
+    service = start_service(tmp_path, workers=1, api_key="sesame")
     context = browser.new_context(viewport={"width": 1280, "height": 800})
     recorder = Recorder(service.url)
     page = context.new_page()
