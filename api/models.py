@@ -11,7 +11,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from api.records import JobState
 from gcs_planner.errors import LinkError
 from gcs_planner.mavlink.link import parse_endpoint
-from gcs_planner.result import Progress, ResultDocument
+from gcs_planner.result import Progress, ResultDocument, headline
 
 MissionFormat = Literal["items", "qgc", "wpl", "geojson", "kml"]
 
@@ -81,13 +81,17 @@ class JobSummary(BaseModel):
 
 
 def _flyability(record: JobRecord) -> dict[str, Any]:
-    """flyable and the headline reason, from the result when it is loaded, else from the
-    store's summary columns."""
+    """flyable and the headline reason (gcs_planner.result.headline's words; null unless
+    the result is not flyable), from the result when it is loaded, else from the store's
+    summary columns."""
     if record.result is not None:
+        flyable = record.result.get("flyable")
         reasons = record.result.get("unflyable_reasons") or []
-        return {"flyable": record.result.get("flyable"),
-                "unflyable_reason": reasons[0] if reasons else None}
-    return {"flyable": record.flyable, "unflyable_reason": record.unflyable_reason}
+    else:
+        flyable = record.flyable
+        reasons = [record.unflyable_reason] if record.unflyable_reason else []
+    return {"flyable": flyable,
+            "unflyable_reason": headline(flyable, reasons) if flyable is False else None}
 
 
 class JobStatus(JobSummary):

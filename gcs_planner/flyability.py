@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from gcs_planner.errors import NotFlyable
 from gcs_planner.evaluation import Preferences, Problem, evaluate_paths, meets, metrics_dict
-from gcs_planner.result import PlanResult
+from gcs_planner.result import PlanResult, headline
 from gcs_planner.scenario import Scenario
 from gcs_planner.verification import Verification, verify_path
 
@@ -44,7 +44,7 @@ class Flyability:
 
     @property
     def headline(self) -> str:
-        return self.reasons[0] if self.reasons else "flyable"
+        return headline(self.flyable, self.reasons)
 
 
 def in_metres(scenario: Scenario) -> bool:

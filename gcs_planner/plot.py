@@ -26,7 +26,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
 from numpy.typing import ArrayLike, NDArray
 
-from gcs_planner.result import PlanResult
+from gcs_planner.result import PlanResult, headline
 from gcs_planner.scenario import Scenario
 from gcs_planner.terrain import terrain_from_spec
 
@@ -175,18 +175,17 @@ def track_profile(problem: Problem, path: ArrayLike, *, samples: int = 2000) -> 
 def verdict_title(result: PlanResult, width: int = 110) -> tuple[str, bool]:
     """The figure's headline: flyable, or NOT flyable and why (the first reason), and whether
     it is flyable; a result without the assessment is re-checked."""
-    if result.flyable is None:
-        from gcs_planner.flyability import recheck
+    from gcs_planner.flyability import recheck
 
+    if result.flyable is None:
         fresh, _ = recheck(result)
         flyable, reasons = fresh.flyable, list(fresh.reasons)
     else:
         flyable, reasons = bool(result.flyable), list(result.unflyable_reasons or [])
     if flyable:
         return f"{result.scenario.name}: flyable", True
-    why = reasons[0] if reasons else "not flyable"
     more = f" (+{len(reasons) - 1} more)" if len(reasons) > 1 else ""
-    text = f"{result.scenario.name}: NOT flyable: {why}{more}"
+    text = f"{result.scenario.name}: NOT flyable: {headline(flyable, reasons)}{more}"
     return "\n".join(textwrap.wrap(text, width)[:3]), False
 
 

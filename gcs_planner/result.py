@@ -9,6 +9,7 @@ models reuse both, so the API documents exactly what the library writes.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -198,6 +199,23 @@ class ResultDocument(BaseModel):
     geo_defaulted: bool = Field(
         False, description="The scenario gave no geo origin: it was planned in units at the "
         "default origin, which nothing may fly without force (SPEC §6).")
+
+
+#: The headline of a result that carries no assessment (``flyable`` null: written before it).
+NOT_ASSESSED = "not assessed"
+#: The headline of a result that says it is not flyable and gives no reason (an edited one).
+NO_REASON = "not flyable, no reason given"
+
+
+def headline(flyable: bool | None, reasons: Sequence[str] | None) -> str:
+    """A result's verdict in one line, in the words every report uses (``gcs-planner plan``'s
+    summary, the plot's title, the service's ``unflyable_reason``, ``scripts/curl/plan.sh``):
+    ``flyable``, ``not assessed``, or the first reason it is not flyable."""
+    if flyable:
+        return "flyable"
+    if flyable is None:
+        return NOT_ASSESSED
+    return reasons[0] if reasons else NO_REASON
 
 
 @dataclass(frozen=True)

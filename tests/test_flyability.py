@@ -1,14 +1,16 @@
 import json
+import re
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 import pytest
-from repo_paths import SCENARIOS
+from repo_paths import REPO_ROOT, SCENARIOS
 
 from gcs_planner import plan
 from gcs_planner.evaluation import Problem
 from gcs_planner.flyability import assess, recheck, result_fields, upload_refusal
-from gcs_planner.result import PlanResult
+from gcs_planner.result import PlanResult, headline
 from gcs_planner.scenario import Scenario, load_scenario
 from gcs_planner.verification import verify_path
 
@@ -211,3 +213,38 @@ def test_the_example_scenario_plans_a_path_that_keeps_10_m_and_5_m() -> None:
     w = problem.threat_vertical_weight[:m]
     dist = np.sqrt(gap[..., 0] ** 2 + gap[..., 1] ** 2 + w * gap[..., 2] ** 2)
     assert (dist - problem.threat_radius[:m]).min() * 100.0 >= 5.0
+
+
+@pytest.mark.parametrize(("flyable", "reasons"), [
+    (False, ["the path enters kill zone 0 (cylinder, missiles.0) by 1.00 m", "and more"]),
+    (False, []),
+    (None, None),
+])
+def test_the_verdict_reads_alike_in_the_summary_the_plot_the_service_and_plan_sh(
+        flyable: bool | None, reasons: list[str] | None) -> None:
+    from api.models import JobSummary
+    from api.records import JobRecord
+    from gcs_planner.cli.plan import safety_lines
+    from gcs_planner.plot import verdict_title
+
+    result = hand_result(scenario(), flyable=flyable, unflyable_reasons=reasons)
+    words = headline(flyable, reasons)
+    # gcs-planner plan's summary
+    (line,) = [line for line in safety_lines(result) if line.startswith("flyable")]
+    assert line == ("flyable    not assessed" if flyable is None else f"flyable    NO: {words}")
+    # the service's job summaries, from the result and from the store's summary columns
+    record = JobRecord(id="j", status="succeeded", created_at=0.0, result=result.to_dict())
+    stored = replace(record, result=None, has_result=True, flyable=flyable,
+                     unflyable_reason=(reasons or [None])[0])
+    expected = None if flyable is None else words
+    assert JobSummary.of(record).unflyable_reason == expected
+    assert JobSummary.of(stored).unflyable_reason == expected
+    # scripts/curl/plan.sh's expression, on the result document the service answers with
+    match = re.search(r"^headline='(.*)'$", (REPO_ROOT / "scripts" / "curl" / "plan.sh")
+                      .read_text(), re.MULTILINE)
+    assert match is not None
+    assert eval(f"lambda r: {match.group(1)}")(result.to_dict()) == words
+    # the plot's title (a result without the assessment is re-checked there)
+    if flyable is not None:
+        title, _ = verdict_title(result)
+        assert title.replace("\n", " ").startswith(f"{result.scenario.name}: NOT flyable: {words}")

@@ -9,7 +9,7 @@ from typing import Any, TextIO
 
 from gcs_planner.errors import GcsPlannerError
 from gcs_planner.flyability import EXIT_NOT_FLYABLE
-from gcs_planner.result import PlanResult, Progress, load_result
+from gcs_planner.result import PlanResult, Progress, headline, load_result
 from gcs_planner.scenario import load_scenario
 
 
@@ -148,12 +148,13 @@ def safety_lines(result: PlanResult) -> list[str]:
                 f"(>= {length('required_terrain_clearance', clearance.terrain)}, less near "
                 "the start, goal and fixed points)")
     reasons = result.unflyable_reasons or []
+    verdict = headline(result.flyable, reasons)
     if result.flyable:
         lines.append("flyable    yes")
     elif result.flyable is None:
-        lines.append("flyable    not assessed")
+        lines.append(f"flyable    {verdict}")
     else:
-        lines.append(f"flyable    NO: {reasons[0] if reasons else 'not flyable'}")
+        lines.append(f"flyable    NO: {verdict}")
         lines += [f"           {r}" for r in reasons[1:]]
     return lines
 
@@ -185,8 +186,8 @@ def run_plan(args: argparse.Namespace) -> int:
     if output is not None:
         print(f"result     {output}")
     if not result.flyable:
-        reasons = result.unflyable_reasons or ["not assessed"]
-        print(f"gcs-planner plan: not flyable: {reasons[0]}", file=sys.stderr)
+        print(f"gcs-planner plan: not flyable: "
+              f"{headline(result.flyable, result.unflyable_reasons)}", file=sys.stderr)
         return EXIT_NOT_FLYABLE
     return 0
 

@@ -44,6 +44,8 @@ done < <(curl -sS -N "${auth[@]}" -H 'Accept: text/event-stream' "$GCS_URL/plan/
 
 request GET "/plan/$id"
 [ "$status" = 200 ] || fail
+# the verdict of a result `r` in one line, as gcs_planner.result.headline words it
+headline='("flyable" if r.get("flyable") else "not assessed" if r.get("flyable") is None else (r.get("unflyable_reasons") or ["not flyable, no reason given"])[0])'
 json '"\n".join(["job %s %s" % (d["id"], d["status"])] + ((lambda r, v, m: [
     "scenario  %s (%s, seed %s)" % (r["scenario"], r["algorithm"], r["seed"]),
     "success   %s   feasible %s%s" % (r["success"], r["feasible"], "   (stopped early)" if r.get("stopped_early") else ""),
@@ -57,13 +59,13 @@ json '"\n".join(["job %s %s" % (d["id"], d["status"])] + ((lambda r, v, m: [
     "terrain   %s above the ground, margin %s" % (
         m.get("terrain_clearance") is not None and "%.2f m" % m["terrain_clearance"] or "%.4g" % v.get("terrain_clearance", 0),
         m.get("terrain_margin") is not None and "%.2f m" % m["terrain_margin"] or "%.4g" % v.get("terrain_margin", 0)),
-] if v else []) + (["flyable   yes"] if r.get("flyable") else
-    ["flyable   NO: " + ((r.get("unflyable_reasons") or ["not assessed"])[0])] + ["          " + x for x in (r.get("unflyable_reasons") or [])[1:]])
+] if v else []) + (["flyable   yes"] if r.get("flyable") else ["flyable   not assessed"] if r.get("flyable") is None else
+    ["flyable   NO: " + '"$headline"'] + ["          " + x for x in (r.get("unflyable_reasons") or [])[1:]])
 )(d["result"], d["result"].get("verification") or {}, (d["result"].get("verification") or {}).get("metres") or {}) if d["result"] else []) + (["error     " + d["error"]] if d["error"] else []))' < "$body_file"
 case "$(json 'd["status"]' < "$body_file")" in
   succeeded)
     [ "$(json 'bool(d["result"] and d["result"].get("flyable"))' < "$body_file")" = true ] || {
-      echo "$(basename "$0"): not flyable: $(json '(d["result"].get("unflyable_reasons") or ["not assessed"])[0]' < "$body_file")" >&2
+      echo "$(basename "$0"): not flyable: $(json "(lambda r: $headline)(d['result'])" < "$body_file")" >&2
       exit 3
     } ;;
   *) exit 4 ;;

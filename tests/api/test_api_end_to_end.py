@@ -53,6 +53,10 @@ def test_paper_30_is_planned_exported_and_uploaded_with_the_curl_scripts(
     assert any(line.startswith("flyable   NO: ") for line in summary), planned.stdout
     assert "plan.sh: not flyable: " in planned.stderr
     assert "generation 100/100" in planned.stderr
+    with service.client() as http:  # the script words the verdict as the service does
+        reason = http.get(f"/plan/{job_id}").json()["unflyable_reason"]
+    assert f"flyable   NO: {reason}" in summary
+    assert f"plan.sh: not flyable: {reason}\n" in planned.stderr
 
     for fmt in ("items", "qgc", "wpl", "geojson", "kml"):
         out = tmp_path / f"mission.{fmt}"
