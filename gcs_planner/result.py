@@ -18,7 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from gcs_planner.dem import TerrainFiles
 from gcs_planner.errors import ResultError
-from gcs_planner.scenario import Scenario, scenario_error_from
+from gcs_planner.scenario import GeotiffTerrain, Scenario, scenario_error_from
 
 _DOC = ConfigDict(frozen=True, extra="forbid", ser_json_inf_nan="null")
 
@@ -152,6 +152,23 @@ class Verification(BaseModel):
         None, description="Every path point lies inside bounds (x, y and z).")
 
 
+class DemSource(BaseModel):
+    """The DEM a geotiff terrain was resampled from when the path was planned (and verified)."""
+
+    model_config = ConfigDict(frozen=True)
+
+    path: str = Field(description="terrain.path as planned (the file's name in the service's "
+                      "terrain directory, or its path for the command line).")
+    band: int = Field(description="terrain.band.")
+    sha256: str = Field(description="SHA-256 of the file's content then, as GET /terrain lists "
+                        "it: a name may later hold another DEM, this says which one was used.")
+    crs: str = Field(description="The raster's CRS.")
+    pixel_m: float = Field(description="The raster's smaller pixel side, metres (the grid's "
+                           "spacing).")
+    error_bound_m: float = Field(description="How far the grid's bilinear surface may lie "
+                                 "from the raster's between nodes, metres (docs/terrain.md).")
+
+
 class ResultDocument(BaseModel):
     """The planning result, SPEC §3 JSON (version 1). ``input`` is the scenario as planned,
     every default filled in, so that a result alone is enough to build and upload its
@@ -193,6 +210,9 @@ class ResultDocument(BaseModel):
                                 "this is its best path so far.")
     verification: Verification | None = Field(
         None, description="The dense check of the path (null: not checked).")
+    dem: DemSource | None = Field(
+        None, description="The DEM the terrain was resampled from (terrain kind geotiff; "
+        "null for every other terrain).")
     input: Scenario = Field(description="The scenario as planned, defaults filled in "
                             "(SPEC §1; a geo or geo.origin the scenario did not give is left "
                             "out, so reading it back still knows).")
@@ -218,6 +238,21 @@ def headline(flyable: bool | None, reasons: Sequence[str] | None) -> str:
     return reasons[0] if reasons else NO_REASON
 
 
+#: Result fields written only when set.
+OPTIONAL_FIELDS = ("verification", "flyable", "unflyable_reasons", "dem")
+
+
+def dem_source(scenario: Scenario) -> dict[str, Any] | None:
+    """What a result records of the DEM its scenario's geotiff terrain is read from (the
+    result's ``dem``); None for every other terrain."""
+    terrain = scenario.terrain
+    if not isinstance(terrain, GeotiffTerrain):
+        return None
+    grid = terrain.grid()  # the grid planned over: cached by the file's content
+    return DemSource(path=terrain.path, band=terrain.band, sha256=grid.sha256, crs=grid.crs,
+                     pixel_m=grid.pixel_m, error_bound_m=grid.error_bound_m).model_dump()
+
+
 @dataclass(frozen=True)
 class PlanResult:
     """The best path a run found over all its generations, with how it got there."""
@@ -240,6 +275,8 @@ class PlanResult:
     #: set by the flyability check (SPEC §3): success and collision_free, with the reasons
     flyable: bool | None = None
     unflyable_reasons: list[str] | None = None
+    #: the DEM of a geotiff terrain as planned over (:func:`dem_source`), its content's hash
+    dem: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     def document(self) -> ResultDocument:
@@ -262,7 +299,7 @@ class PlanResult:
             "input": self.scenario,
             "geo_defaulted": self.scenario.geo_defaulted,
         }
-        for name in ("verification", "flyable", "unflyable_reasons"):
+        for name in OPTIONAL_FIELDS:
             if getattr(self, name) is not None:
                 values[name] = getattr(self, name)
         try:
@@ -273,7 +310,7 @@ class PlanResult:
     def to_dict(self) -> dict[str, Any]:
         """The SPEC §3 document as plain JSON types (non-finite numbers as null)."""
         doc: dict[str, Any] = json.loads(self.document().model_dump_json())
-        for name in ("verification", "flyable", "unflyable_reasons"):
+        for name in OPTIONAL_FIELDS:
             if doc.get(name) is None:
                 doc.pop(name, None)
         return doc
@@ -314,6 +351,7 @@ class PlanResult:
             verification=values["verification"],
             flyable=parsed.flyable,
             unflyable_reasons=parsed.unflyable_reasons,
+            dem=values["dem"],
             extra={k: v for k, v in doc.items() if k not in known},
         )
 

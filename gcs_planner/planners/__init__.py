@@ -31,7 +31,7 @@ from gcs_planner.planners.registry import (
     register,
 )
 from gcs_planner.planners.separate_jade import SeparateJADE, load_kernels
-from gcs_planner.result import PlanResult
+from gcs_planner.result import PlanResult, dem_source
 from gcs_planner.scenario import Scenario
 
 
@@ -100,6 +100,7 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
         elapsed_s=total_s,
         stopped_early=outcome.stopped_early,
         **safety,
+        dem=dem_source(scenario),
         extra=_run_report(algorithm, outcome, route_s, total_s),
     )
 

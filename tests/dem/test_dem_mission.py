@@ -3,6 +3,7 @@ terrain frame gives heights above the DEM, and QGroundControl's planned home sta
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -16,7 +17,7 @@ from gcs_planner import plan
 from gcs_planner.geo import from_e7
 from gcs_planner.mission import build_mission, export_mission
 from gcs_planner.mission.build import build_mission_from_path
-from gcs_planner.result import PlanResult
+from gcs_planner.result import PlanResult, dem_source
 from gcs_planner.scenario import Scenario, load_scenario
 from gcs_planner.terrain import Grid, terrain_from_spec
 
@@ -48,6 +49,22 @@ def test_the_committed_dem_valley_is_what_its_script_makes() -> None:
 
     script = runpy.run_path(str(ROOT / "scripts" / "make_dem_scenario.py"))
     assert script["main"](["--check"]) == 0
+
+
+def test_a_result_over_a_dem_records_the_files_content_hash_and_keeps_it_when_read_back(
+        valley: tuple[Scenario, PlanResult]) -> None:
+    scenario, result = valley
+    doc = result.to_dict()
+    with (ROOT / "scenarios" / "dem-valley.tif").open("rb") as f:
+        digest = hashlib.file_digest(f, "sha256").hexdigest()
+    assert doc["dem"]["sha256"] == digest
+    assert doc["dem"]["path"] == str(ROOT / "scenarios" / "dem-valley.tif")  # made absolute
+    assert (doc["dem"]["band"], doc["dem"]["crs"]) == (1, _raster()[2])
+    assert doc["dem"]["pixel_m"] > 0 and doc["dem"]["error_bound_m"] >= 0
+    assert PlanResult.from_dict(json.loads(json.dumps(doc))).to_dict()["dem"] == doc["dem"]
+    flat = Scenario.from_dict({**scenario.model_dump(mode="json"),
+                               "terrain": {"kind": "flat", "height": 0.0}})
+    assert dem_source(flat) is None
 
 
 def test_amsl_altitudes_are_the_dem_height_plus_the_height_above_it(

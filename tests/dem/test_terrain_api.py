@@ -192,6 +192,10 @@ def test_a_scenario_over_an_uploaded_dem_is_planned_and_its_mission_stands_on_it
     done = _wait(client, submitted.json()["id"])
     assert done["status"] == "succeeded", done
     assert done["result"]["input"]["terrain"]["path"] == "valley.tif"  # the name, no server path
+    # the result records which content the name held: the hash GET /terrain lists
+    listed = client.get("/terrain/valley.tif").json()
+    assert done["result"]["dem"]["sha256"] == listed["sha256"]
+    assert done["result"]["dem"]["path"] == "valley.tif" and done["result"]["dem"]["band"] == 1
     plan = client.get(f"/plan/{done['id']}/mission", params={"format": "qgc"})
     assert plan.status_code == 200, plan.text
     home = plan.json()["mission"]["plannedHomePosition"]
