@@ -5,7 +5,10 @@
 # Jobs, results and upload outcomes live in /data/jobs.sqlite3 (a volume: they survive restarts).
 # The same image runs a Dask scheduler or worker (`dask scheduler`, `dask worker`: the cluster
 # extra is in the lock) for GCS_EXECUTOR=dask://... (docker/compose.yaml, docs/deploy.md);
-# /terrain is where compose mounts the DEMs the instances and the workers share.
+# /terrain is where compose mounts the DEMs the instances and the workers share: GCS_TERRAIN_DIR
+# (PUT /terrain/{name} writes there); it holds the committed dem-valley.tif, so that
+# scenarios/dem-valley.json plans as it is (a new volume mounted there starts with it). The page's
+# scenarios are the committed ones (GCS_SCENARIO_DIR, read only).
 
 FROM python:3.11-slim AS build
 ENV PIP_DISABLE_PIP_VERSION_CHECK=1
@@ -27,13 +30,16 @@ ENV PATH=/opt/gcs-planner/venv/bin:$PATH \
     OMP_NUM_THREADS=1 \
     GCS_HOST=0.0.0.0 \
     GCS_PORT=8000 \
-    GCS_STORE=sqlite:////data/jobs.sqlite3
+    GCS_STORE=sqlite:////data/jobs.sqlite3 \
+    GCS_TERRAIN_DIR=/terrain \
+    GCS_SCENARIO_DIR=/opt/gcs-planner/scenarios
 RUN groupadd --system --gid 10001 gcs \
  && useradd --system --uid 10001 --gid gcs --home-dir /data --no-create-home --shell /usr/sbin/nologin gcs \
  && mkdir -p /data /terrain && chown gcs:gcs /data /terrain
 # the same path as in the build stage, on the same base image: the venv moves as it is
 COPY --from=build /opt/gcs-planner/venv /opt/gcs-planner/venv
-COPY --chown=gcs:gcs scenarios /opt/gcs-planner/scenarios
+COPY scenarios /opt/gcs-planner/scenarios
+COPY --chown=gcs:gcs scenarios/dem-valley.tif /terrain/dem-valley.tif
 USER gcs:gcs
 WORKDIR /data
 VOLUME ["/data"]
