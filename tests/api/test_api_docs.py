@@ -11,6 +11,7 @@ from urllib.parse import urljoin
 
 import pytest
 from api_helpers import TestClient
+from repo_paths import REPO_ROOT
 
 from api.main import create_app
 from api.settings import Settings
@@ -116,3 +117,42 @@ def test_the_example_answer_is_a_valid_job_of_a_committed_scenario(client: Any) 
     schema = client.get("/openapi.json").json()
     answer = schema["paths"]["/plan/{job_id}"]["get"]["responses"]["200"]["content"]
     assert answer["application/json"]["example"]["id"] == doc["id"]
+
+
+def documented_operations(markdown: str) -> set[tuple[str, str]]:
+    """(method, path with its parameters as {}) of every row of the docs' endpoint tables: a
+    first cell such as ``GET`, `HEAD /plan/{id}`` or ``GET /docs`, `/redoc``."""
+    found: set[tuple[str, str]] = set()
+    for line in markdown.splitlines():
+        if not line.startswith("| `"):
+            continue
+        cell = re.split(r"(?<!\\)\|", line)[1]
+        methods: list[str] = []
+        pending: list[str] = []
+        for token in re.findall(r"\b(?:GET|HEAD|POST|PUT|DELETE)\b|(?<![\w}])/[^\s`?\\]*", cell):
+            if not token.startswith("/"):
+                pending.append(token)
+                continue
+            methods, pending = (pending or methods), []
+            found |= {(m, re.sub(r"\{[^}]*\}", "{}", token)) for m in methods}
+    return found
+
+
+def test_docs_service_md_lists_every_operation_and_every_setting(client: Any) -> None:
+    text = (REPO_ROOT / "docs" / "service.md").read_text(encoding="utf-8")
+    documented = documented_operations(text)
+    schema = client.get("/openapi.json").json()
+    operations = {(method.upper(), re.sub(r"\{[^}]*\}", "{}", path))
+                  for path, item in schema["paths"].items() for method in item}
+    assert operations - documented == set()
+    missing = [f"GCS_{name.upper()}" for name in Settings.model_fields
+               if f"`GCS_{name.upper()}`" not in text]
+    assert missing == []
+
+
+def test_the_operation_reader_takes_shared_methods_and_leaves_queries_out() -> None:
+    rows = ("| `GET`, `HEAD /plan/{id}/mission?format=items\\|qgc` | x |\n"
+            "| `GET /docs`, `/redoc` | y |\n| `POST /plan/{id}/upload` `{\"endpoint\"}` | z |")
+    assert documented_operations(rows) == {
+        ("GET", "/plan/{}/mission"), ("HEAD", "/plan/{}/mission"), ("GET", "/docs"),
+        ("GET", "/redoc"), ("POST", "/plan/{}/upload")}
