@@ -21,6 +21,8 @@ import httpx
 # its import-time StarletteDeprecationWarning (httpx2) is accepted by name in pyproject.toml
 from fastapi.testclient import TestClient as TestClient  # re-exported for the tests
 
+from api.records import FINAL_STATES
+
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 SCENARIOS = ROOT / "scenarios"
@@ -169,6 +171,14 @@ def wait_for_job(http: httpx.Client, job_id: str, *statuses: str, timeout: float
         lambda: (doc := job_status(http, job_id))["status"] in statuses and doc,
         timeout, what=f"{job_id} to be {statuses}")
     return found
+
+
+def planned(http: httpx.Client, scenario: dict[str, Any], timeout: float = 120.0
+            ) -> dict[str, Any]:
+    """``scenario`` submitted and followed to its end, which must be success: the job."""
+    job = wait_for_job(http, submit_job(http, scenario), *FINAL_STATES, timeout=timeout)
+    assert job["status"] == "succeeded", job
+    return job
 
 
 def read_job_events(url: str, job_id: str, seen: list[tuple[str, dict[str, Any]]],

@@ -12,7 +12,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
-from api_helpers import TestClient, finished_upload, small_scenario, wait_until
+from api_helpers import TestClient, finished_upload, planned, small_scenario, wait_for_job
 
 from api.logs import JsonLines, request_id_var
 from api.main import create_app
@@ -38,11 +38,7 @@ def post_json(client: Any, path: str, doc: Any, **headers: str) -> Any:
 
 
 def finished_job(client: Any, name: str = "fake") -> str:
-    response = post_json(client, "/plan", small_scenario(name))
-    assert response.status_code == 202, response.text
-    job_id: str = response.json()["id"]
-    wait_until(lambda: client.get(f"/plan/{job_id}").json()["status"] == "succeeded", 20,
-               what="the job to succeed")
+    job_id: str = planned(client, small_scenario(name), timeout=20)["id"]
     return job_id
 
 
@@ -322,9 +318,7 @@ def test_a_geojson_scenario_is_taken_as_application_geo_json(client: Any) -> Non
                            headers={"content-type": "application/geo+json"})
     assert response.status_code == 202, response.text
     assert response.json()["scenario"] == "from-geojson"
-    job_id = response.json()["id"]
-    wait_until(lambda: client.get(f"/plan/{job_id}").json()["status"] == "succeeded", 20,
-               what="the GeoJSON job to succeed")
+    wait_for_job(client, response.json()["id"], "succeeded", timeout=20)
     doc["features"] = doc["features"][1:]
     problem = assert_problem(client.post("/plan", content=json.dumps(doc),
                                          headers={"content-type": "application/geo+json"}), 422)

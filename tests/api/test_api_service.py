@@ -8,7 +8,14 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from api_helpers import TestClient, small_scenario, sse_events, wait_until
+from api_helpers import (
+    TestClient,
+    small_scenario,
+    sse_events,
+    submit_job,
+    wait_for_job,
+    wait_until,
+)
 
 from api.main import create_app
 from api.settings import Settings
@@ -25,30 +32,13 @@ def client(new_store_url: Callable[[str], str]) -> Iterator[Any]:
         yield test_client
 
 
-def submit(client: Any, scenario: dict[str, Any]) -> dict[str, Any]:
-    response = client.post("/plan", json=scenario)
-    assert response.status_code == 202, response.text
-    doc: dict[str, Any] = response.json()
-    return doc
-
-
-def wait_status(client: Any, job_id: str, statuses: tuple[str, ...], timeout: float = 20.0
-                ) -> dict[str, Any]:
-    def check() -> dict[str, Any] | None:
-        doc: dict[str, Any] = client.get(f"/plan/{job_id}").json()
-        return doc if doc["status"] in statuses else None
-
-    result: dict[str, Any] = wait_until(check, timeout, what=f"job {job_id} to be {statuses}")
-    return result
-
-
 def test_a_submitted_plan_is_accepted_at_once_and_then_succeeds(client: Any) -> None:
     response = client.post("/plan", json=small_scenario("slow-0.01", generations=20))
     assert response.status_code == 202
     job = response.json()
     assert response.headers["location"] == f"/plan/{job['id']}"
     assert job["status"] in ("queued", "running")  # the answer did not wait for the planner
-    done = wait_status(client, job["id"], ("succeeded",))
+    done = wait_for_job(client, job["id"], "succeeded", timeout=20)
     assert done["progress"]["generation"] == done["progress"]["generations"] == 20
     assert done["result"]["version"] == 1
     assert done["result"]["input"]["name"] == "slow-0.01"
@@ -57,8 +47,8 @@ def test_a_submitted_plan_is_accepted_at_once_and_then_succeeds(client: Any) -> 
 
 
 def test_progress_is_streamed_as_server_sent_events_until_the_end(client: Any) -> None:
-    job = submit(client, small_scenario("slow-0.02", generations=15))
-    with client.stream("GET", f"/plan/{job['id']}/events") as stream:
+    job = submit_job(client, small_scenario("slow-0.02", generations=15))
+    with client.stream("GET", f"/plan/{job}/events") as stream:
         assert stream.headers["content-type"].startswith("text/event-stream")
         events = list(sse_events(stream.iter_lines()))
     kinds = [kind for kind, _ in events]
@@ -70,9 +60,9 @@ def test_progress_is_streamed_as_server_sent_events_until_the_end(client: Any) -
 
 def test_the_events_of_a_finished_job_are_its_state_its_last_progress_and_the_end(
         client: Any) -> None:
-    job = submit(client, small_scenario())
-    wait_status(client, job["id"], ("succeeded",))
-    response = client.get(f"/plan/{job['id']}/events")
+    job = submit_job(client, small_scenario())
+    wait_for_job(client, job, "succeeded", timeout=20)
+    response = client.get(f"/plan/{job}/events")
     lines = response.text.splitlines()
     assert [line for line in lines if line.startswith("event:")] == [
         "event: status", "event: progress", "event: end"]
@@ -80,12 +70,12 @@ def test_the_events_of_a_finished_job_are_its_state_its_last_progress_and_the_en
 
 
 def test_cancelling_a_running_job_stops_it_and_keeps_the_best_path_so_far(client: Any) -> None:
-    job = submit(client, small_scenario("slow-0.05", generations=400))
-    wait_until(lambda: (client.get(f"/plan/{job['id']}").json()["progress"] or {}).get(
+    job = submit_job(client, small_scenario("slow-0.05", generations=400))
+    wait_until(lambda: (client.get(f"/plan/{job}").json()["progress"] or {}).get(
         "generation", 0) >= 2, 10, what="the job to make progress")
-    response = client.delete(f"/plan/{job['id']}")
+    response = client.delete(f"/plan/{job}")
     assert response.status_code == 200
-    doc = client.get(f"/plan/{job['id']}").json()
+    doc = client.get(f"/plan/{job}").json()
     assert doc["status"] == "cancelled"
     assert doc["result"]["stopped_early"] is True  # the best path so far is kept
     assert 2 <= len(doc["result"]["history"]) < 400
@@ -95,18 +85,18 @@ def test_cancelling_a_running_job_stops_it_and_keeps_the_best_path_so_far(client
 # this liveness bound
 @pytest.mark.timeout(90)
 def test_a_job_that_ignores_the_stop_request_is_killed_after_the_grace_time(client: Any) -> None:
-    job = submit(client, small_scenario("stubborn-30", generations=400))
-    wait_status(client, job["id"], ("running",))
-    assert client.delete(f"/plan/{job['id']}").json()["status"] == "cancelled"
+    job = submit_job(client, small_scenario("stubborn-30", generations=400))
+    wait_for_job(client, job, "running", timeout=20)
+    assert client.delete(f"/plan/{job}").json()["status"] == "cancelled"
     # the worker was replaced: the next job still runs
-    follow = submit(client, small_scenario())
-    wait_status(client, follow["id"], ("succeeded",), timeout=60)
+    follow = submit_job(client, small_scenario())
+    wait_for_job(client, follow, "succeeded", timeout=60)
 
 
 def test_a_full_queue_answers_503_with_retry_after(client: Any) -> None:
     ids = []
     for _ in range(3):  # one runs, two wait
-        ids.append(submit(client, small_scenario("slow-0.05", generations=400))["id"])
+        ids.append(submit_job(client, small_scenario("slow-0.05", generations=400)))
     response = client.post("/plan", json=small_scenario())
     assert response.status_code == 503
     assert int(response.headers["retry-after"]) >= 1
@@ -116,33 +106,33 @@ def test_a_full_queue_answers_503_with_retry_after(client: Any) -> None:
 
 
 def test_a_cancelled_queued_job_never_runs(client: Any) -> None:
-    blocker = submit(client, small_scenario("slow-0.05", generations=400))
-    queued = submit(client, small_scenario())
-    assert client.delete(f"/plan/{queued['id']}").json()["status"] == "cancelled"
-    client.delete(f"/plan/{blocker['id']}")
-    doc = client.get(f"/plan/{queued['id']}").json()
+    blocker = submit_job(client, small_scenario("slow-0.05", generations=400))
+    queued = submit_job(client, small_scenario())
+    assert client.delete(f"/plan/{queued}").json()["status"] == "cancelled"
+    client.delete(f"/plan/{blocker}")
+    doc = client.get(f"/plan/{queued}").json()
     assert doc["status"] == "cancelled" and doc["started_at"] is None and doc["result"] is None
 
 
 def test_a_failing_planner_fails_the_job_with_its_reason(client: Any) -> None:
-    job = submit(client, small_scenario("fail"))
-    doc = wait_status(client, job["id"], ("failed",))
+    job = submit_job(client, small_scenario("fail"))
+    doc = wait_for_job(client, job, "failed", timeout=20)
     assert "told to fail" in doc["error"] and doc["result"] is None
 
 
 def test_a_worker_that_dies_fails_its_job_and_is_replaced(client: Any) -> None:
-    job = submit(client, small_scenario("crash"))
-    doc = wait_status(client, job["id"], ("failed",))
+    job = submit_job(client, small_scenario("crash"))
+    doc = wait_for_job(client, job, "failed", timeout=20)
     assert "worker process died" in doc["error"]
-    follow = submit(client, small_scenario())
-    wait_status(client, follow["id"], ("succeeded",), timeout=60)
+    follow = submit_job(client, small_scenario())
+    wait_for_job(client, follow, "succeeded", timeout=60)
 
 
 def test_jobs_are_listed_newest_first_and_filtered_by_status(client: Any) -> None:
-    job = submit(client, small_scenario("fail"))
-    wait_status(client, job["id"], ("failed",))
+    job = submit_job(client, small_scenario("fail"))
+    wait_for_job(client, job, "failed", timeout=20)
     listing = client.get("/plans", params={"status": "failed"}).json()
-    assert listing["jobs"][0]["id"] == job["id"]
+    assert listing["jobs"][0]["id"] == job
     assert all(item["status"] == "failed" for item in listing["jobs"])
     assert "result" not in listing["jobs"][0]
     everything = client.get("/plans", params={"limit": 2}).json()
@@ -211,10 +201,10 @@ def test_an_oversized_body_gets_413_naming_the_body(client: Any) -> None:
 
 
 def test_the_mission_of_an_unfinished_job_is_409(client: Any) -> None:
-    job = submit(client, small_scenario("slow-0.05", generations=400))
-    response = client.get(f"/plan/{job['id']}/mission", params={"format": "qgc"})
+    job = submit_job(client, small_scenario("slow-0.05", generations=400))
+    response = client.get(f"/plan/{job}/mission", params={"format": "qgc"})
     assert response.status_code == 409
-    client.delete(f"/plan/{job['id']}")
+    client.delete(f"/plan/{job}")
 
 
 @pytest.mark.parametrize("fmt,media,start", [
@@ -224,9 +214,9 @@ def test_the_mission_of_an_unfinished_job_is_409(client: Any) -> None:
 ])
 def test_a_finished_job_exports_its_mission_in_each_format(client: Any, fmt: str, media: str,
                                                           start: str) -> None:
-    job = submit(client, small_scenario())
-    wait_status(client, job["id"], ("succeeded",))
-    response = client.get(f"/plan/{job['id']}/mission", params={"format": fmt})
+    job = submit_job(client, small_scenario())
+    wait_for_job(client, job, "succeeded", timeout=20)
+    response = client.get(f"/plan/{job}/mission", params={"format": fmt})
     assert response.status_code == 200, response.text
     assert response.headers["content-type"].startswith(media)
     assert response.text.lstrip().startswith(start)
@@ -245,12 +235,12 @@ def test_an_unknown_mission_format_is_422(client: Any) -> None:
 def test_uploads_to_endpoints_outside_the_allow_list_are_refused_with_403(
     client: Any, endpoint: str
 ) -> None:
-    job = submit(client, small_scenario())
-    wait_status(client, job["id"], ("succeeded",))
-    response = client.post(f"/plan/{job['id']}/upload", json={"endpoint": endpoint})
+    job = submit_job(client, small_scenario())
+    wait_for_job(client, job, "succeeded", timeout=20)
+    response = client.post(f"/plan/{job}/upload", json={"endpoint": endpoint})
     assert response.status_code == 403
     assert "not allowed" in response.json()["detail"]
-    assert client.get(f"/plan/{job['id']}/uploads").json() == {"uploads": []}
+    assert client.get(f"/plan/{job}/uploads").json() == {"uploads": []}
 
 
 def test_a_malformed_upload_endpoint_is_422(client: Any) -> None:

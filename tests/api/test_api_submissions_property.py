@@ -12,18 +12,18 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
-from api_helpers import TestClient, wait_until
+from api_helpers import TestClient, wait_for_job
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from api.main import create_app
+from api.records import FINAL_STATES
 from api.settings import Settings
 from gcs_planner.planners import ALGORITHMS
 
 pytestmark = [pytest.mark.slow]
 
 EXAMPLES = int(os.environ.get("GCS_HYPOTHESIS_EXAMPLES", "20"))
-FINAL = ("succeeded", "failed", "interrupted", "cancelled")
 
 #: Numbers a careless or hostile client sends: ordinary ones, and the edges of float64.
 EXTREME = st.one_of(
@@ -156,14 +156,6 @@ def test_every_submission_is_refused_at_once_or_planned_to_success(client: Any,
         assert problem["errors"] and all(e["loc"] and e["msg"] for e in problem["errors"])
         assert client.get("/plans").status_code == 200
         return
-    job_id = response.json()["id"]
-
-    def final() -> dict[str, Any] | None:
-        reply = client.get(f"/plan/{job_id}")
-        assert reply.status_code == 200, reply.text[:500]
-        job: dict[str, Any] = reply.json()
-        return job if job["status"] in FINAL else None
-
-    job = wait_until(final, 120, 0.05, f"job {job_id} to finish")
+    job = wait_for_job(client, response.json()["id"], *FINAL_STATES, timeout=120)
     assert job["status"] == "succeeded", (job["error"], json.dumps(doc)[:2000])
     check_endpoints(client, job)

@@ -9,7 +9,7 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from api_helpers import TestClient, finished_upload, wait_until
+from api_helpers import TestClient, finished_upload, planned, sse_events
 from null_modem import NullModem
 
 from api.main import create_app
@@ -47,16 +47,8 @@ def client(tmp_path_factory: pytest.TempPathFactory, cable: NullModem) -> Iterat
 
 @pytest.fixture(scope="module")
 def job(client: Any) -> dict[str, Any]:
-    response = client.post("/plan", json=OPEN)
-    assert response.status_code == 202, response.text
-    job_id = response.json()["id"]
-
-    def done() -> dict[str, Any] | None:
-        status: dict[str, Any] = client.get(f"/plan/{job_id}").json()
-        return status if status["status"] in ("succeeded", "failed") else None
-
-    status: dict[str, Any] = wait_until(done, 120, what=f"job {job_id} to finish")
-    assert status["status"] == "succeeded" and status["result"]["flyable"], status
+    status = planned(client, OPEN)
+    assert status["result"]["flyable"], status
     return status
 
 
@@ -91,8 +83,7 @@ def test_a_running_upload_reports_its_steps_and_ends_in_the_event_stream(
         assert response.status_code == 202
         url = response.headers["location"]
         with client.stream("GET", f"{url}/events") as stream:
-            events = [(line.split(": ", 1)[1]) for line in stream.iter_lines()
-                      if line.startswith("event: ")]
+            events = [kind for kind, _ in sse_events(stream.iter_lines())]
         final = client.get(url).json()
     assert events[0] == "status" and events[-1] == "end"
     assert "progress" in events

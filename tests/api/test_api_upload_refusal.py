@@ -10,7 +10,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
-from api_helpers import TestClient, finished_upload, wait_until
+from api_helpers import TestClient, finished_upload, planned
 
 from api.main import create_app
 from api.settings import Settings
@@ -43,20 +43,6 @@ def client(new_store_url: Callable[[str], str]) -> Iterator[Any]:
                         progress_interval_s=0.0, upload_timeout_s=1.0)
     with TestClient(create_app(settings), raise_server_exceptions=False) as test_client:
         yield test_client
-
-
-def planned(client: Any, doc: dict[str, Any]) -> dict[str, Any]:
-    response = client.post("/plan", json=doc)
-    assert response.status_code == 202, response.text
-    job_id = response.json()["id"]
-
-    def done() -> dict[str, Any] | None:
-        status: dict[str, Any] = client.get(f"/plan/{job_id}").json()
-        return status if status["status"] in ("succeeded", "failed") else None
-
-    status: dict[str, Any] = wait_until(done, 120, what=f"job {job_id} to finish")
-    assert status["status"] == "succeeded", status
-    return status
 
 
 @pytest.fixture(scope="module")
