@@ -49,7 +49,11 @@ def dask_scheduler() -> Iterator[str]:
     fakes = [str(REPO_ROOT / "tests" / "api"), str(REPO_ROOT / "tests" / "scale")]
     with pytest.MonkeyPatch.context() as env:  # read by the worker processes as they spawn
         env.setenv("PYTHONPATH", os.pathsep.join([*fakes, os.environ.get("PYTHONPATH", "")]))
+        # no dashboard; the scheduler's HTTP server (/health, /metrics) on a free port: its
+        # default, 8787, may be another cluster's on a shared machine (the warning then fails
+        # the session)
         cluster: Any = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                    host="127.0.0.1", dashboard_address=None)
+                                    host="127.0.0.1", dashboard_address=None,
+                                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
     with cluster:
         yield str(cluster.scheduler_address)
