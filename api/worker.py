@@ -33,8 +33,6 @@ from typing import Any, Protocol
 
 log = logging.getLogger("gcs_planner.service")
 
-_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-
 
 def finite(value: Any) -> Any:
     """``value`` with every NaN or infinite float replaced by None (JSON has no such numbers)."""
@@ -71,8 +69,9 @@ def confined_terrain(terrain_dir: str | None) -> Any:
 def worker_main(conn: Connection, stop: Any, plan_function: str, nice: int,
                 progress_interval_s: float, terrain_dir: str | None = None) -> None:
     """Entry point of a worker process."""
-    for name in _THREAD_VARIABLES:
-        os.environ.setdefault(name, "1")
+    from gcs_planner.threads import prefer_single_threaded_blas
+
+    prefer_single_threaded_blas()  # before numpy loads
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     if nice:
         with contextlib.suppress(OSError):

@@ -17,13 +17,17 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+from gcs_planner.threads import prefer_single_threaded_blas
+
+prefer_single_threaded_blas()  # as the CLI and the service's workers plan (before numpy loads)
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from baseline_table1 import run as baseline_run
+from baseline_table1 import run as baseline_run  # noqa: E402
 
-from gcs_planner import load_scenario, plan
+from gcs_planner import load_scenario, plan  # noqa: E402
 
 SCENARIOS = ["paper-7", "paper-15", "paper-30", "paper-60", "paper-120"]
 

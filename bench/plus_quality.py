@@ -28,8 +28,12 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from gcs_planner import load_scenario, plan
-from gcs_planner.scenario import Scenario
+from gcs_planner.threads import prefer_single_threaded_blas
+
+prefer_single_threaded_blas()  # as the CLI and the service's workers plan (before numpy loads)
+
+from gcs_planner import load_scenario, plan  # noqa: E402
+from gcs_planner.scenario import Scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PLUS = "separate-jade-plus"

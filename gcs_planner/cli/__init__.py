@@ -14,7 +14,11 @@ import sys
 from collections.abc import Sequence
 from importlib.metadata import entry_points
 
-from gcs_planner.errors import GcsPlannerError
+from gcs_planner.threads import prefer_single_threaded_blas
+
+prefer_single_threaded_blas()  # before a command's import loads numpy (gcs_planner.threads)
+
+from gcs_planner.errors import GcsPlannerError  # noqa: E402
 
 #: Modules of gcs_planner.cli that add sub-commands, in the order --help lists them.
 COMMAND_MODULES = ("plan", "mission", "scenario", "experiment", "warmup")

@@ -9,13 +9,12 @@ single-threaded and the pool uses one core per worker.
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import json
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from multiprocessing import get_context
@@ -29,13 +28,12 @@ from gcs_planner.cluster import scheduler_address
 from gcs_planner.evaluation import Preferences, Problem, evaluate_paths, meets
 from gcs_planner.experiment.design import Task
 from gcs_planner.scenario import Scenario
+from gcs_planner.threads import single_threaded_blas
 
 FloatArray = NDArray[np.float64]
 RUNS_FILE = "runs.jsonl"
 #: The dividing points of the independent check of every final path (report column SR*).
 CHECK_DIVIDING_POINTS = 60
-_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS",
-                     "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
 
 
 def run_task(payload: dict[str, Any]) -> dict[str, Any]:
@@ -150,21 +148,6 @@ def progress_bar(total: int, stream: TextIO | None = None) -> Any:
     tty = bool(getattr(out, "isatty", lambda: False)())
     return tqdm(total=total, file=out, unit="run", dynamic_ncols=tty,
                 mininterval=0.1 if tty else 0, miniters=None if tty else max(1, total // 20))
-
-
-@contextlib.contextmanager
-def single_threaded_blas() -> Iterator[None]:
-    """Set the BLAS/OpenMP thread variables to 1 for processes started inside the block."""
-    saved = {k: os.environ.get(k) for k in _THREAD_VARIABLES}
-    os.environ.update({k: "1" for k in _THREAD_VARIABLES})
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 @dataclass
