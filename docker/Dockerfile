@@ -22,12 +22,18 @@ COPY gcs_planner ./gcs_planner
 COPY api ./api
 RUN /opt/gcs-planner/venv/bin/pip install --no-cache-dir --no-deps . \
  && /opt/gcs-planner/venv/bin/pip check
+# numba's machine code for the planner's kernels, compiled once here (about 15 s) and not on a
+# container's first plan; the same path in the image, where the service's user may add to it
+# (numba compiles again for a CPU whose features differ from the build machine's)
+ENV NUMBA_CACHE_DIR=/opt/gcs-planner/numba-cache
+RUN /opt/gcs-planner/venv/bin/gcs-planner warmup
 
 FROM python:3.11-slim
 ENV PATH=/opt/gcs-planner/venv/bin:$PATH \
     PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     OMP_NUM_THREADS=1 \
+    NUMBA_CACHE_DIR=/opt/gcs-planner/numba-cache \
     GCS_HOST=0.0.0.0 \
     GCS_PORT=8000 \
     GCS_STORE=sqlite:////data/jobs.sqlite3 \
@@ -38,6 +44,7 @@ RUN groupadd --system --gid 10001 gcs \
  && mkdir -p /data /terrain && chown gcs:gcs /data /terrain
 # the same path as in the build stage, on the same base image: the venv moves as it is
 COPY --from=build /opt/gcs-planner/venv /opt/gcs-planner/venv
+COPY --from=build --chown=gcs:gcs /opt/gcs-planner/numba-cache /opt/gcs-planner/numba-cache
 COPY scenarios /opt/gcs-planner/scenarios
 COPY --chown=gcs:gcs scenarios/dem-valley.tif /terrain/dem-valley.tif
 USER gcs:gcs
