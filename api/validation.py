@@ -72,12 +72,32 @@ def parse_json(raw: bytes) -> Any:
     except UnicodeDecodeError as exc:
         raise invalid(f"not UTF-8: byte {exc.start} is invalid") from None
     try:
-        return json.loads(text, object_pairs_hook=_refuse_duplicates,
+        data = json.loads(text, object_pairs_hook=_refuse_duplicates,
                           parse_constant=_refuse_constant)
     except RecursionError:
         raise invalid("not valid JSON: nested too deeply") from None
     except ValueError as exc:  # JSONDecodeError, duplicates, constants, a 5000-digit number
         raise invalid(f"not valid JSON: {exc}") from None
+    nul = next(_nul_strings(data, ["body"]), None)
+    if nul is not None:  # valid JSON, but no store keeps it (PostgreSQL text and json refuse it)
+        raise InvalidInput([issue(nul, "a NUL character (\\u0000) is not accepted in a string",
+                                  "string_pattern_mismatch")])
+    return data
+
+
+def _nul_strings(value: Any, loc: list[str | int]) -> Iterator[list[str | int]]:
+    """The place of every string (object keys too) of a JSON document that holds U+0000."""
+    if isinstance(value, str):
+        if "\x00" in value:
+            yield loc
+    elif isinstance(value, dict):
+        for key, item in value.items():
+            if "\x00" in key:
+                yield [*loc, key]
+            yield from _nul_strings(item, [*loc, key])
+    elif isinstance(value, list):
+        for index, item in enumerate(value):
+            yield from _nul_strings(item, [*loc, index])
 
 
 def _numbers(value: Any, loc: list[str | int]) -> Iterator[tuple[list[str | int], float]]:

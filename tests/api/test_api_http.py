@@ -105,6 +105,19 @@ def test_duplicate_keys_a_bom_and_nan_are_refused(client: Any, body: bytes, word
     assert problem["errors"][0]["loc"] == ["body"] and words in problem["errors"][0]["msg"]
 
 
+def test_a_nul_character_in_a_string_is_refused_at_submission_on_every_store(
+        client: Any) -> None:
+    # valid JSON that the PostgreSQL store cannot keep: was a 400 from the store (hypothesis)
+    problem = assert_problem(post_json(client, "/plan", small_scenario("nul\x00name")), 422)
+    (error,) = problem["errors"]
+    assert error["loc"] == ["body", "name"] and "NUL character" in error["msg"]
+    doc = small_scenario()
+    doc["planner"]["a\x00b"] = 1
+    assert assert_problem(post_json(client, "/plan", doc), 422)["errors"][0]["loc"] == [
+        "body", "planner", "a\x00b"]
+    assert_job_list_healthy(client)
+
+
 @pytest.mark.parametrize("content_type", [None, "text/plain", "application/x-www-form-urlencoded",
                                           "application/json; charset=latin-1"])
 def test_a_body_that_is_not_json_gets_415(client: Any, content_type: str | None) -> None:
