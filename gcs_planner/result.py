@@ -155,7 +155,7 @@ class Verification(BaseModel):
 class DemSource(BaseModel):
     """The DEM a geotiff terrain was resampled from when the path was planned (and verified)."""
 
-    model_config = ConfigDict(frozen=True)
+    model_config = ConfigDict(frozen=True, extra="allow", ser_json_inf_nan="null")
 
     path: str = Field(description="terrain.path as planned (the file's name in the service's "
                       "terrain directory, or its path for the command line).")
