@@ -17,7 +17,9 @@ from api.cluster import manager_class
 from api.deps import require_api_key
 from api.metrics import ServiceMetrics
 from api.middleware import BodySizeLimit, RequestContext
+from api.models import UploadRequest
 from api.routers import health, page, plans, terrain
+from api.routers.terrain_view import ProfileRequest, TerrainRequest
 from api.settings import Settings, get_settings
 from api.store import AsyncStore, open_store
 from api.uploads import Uploader
@@ -102,7 +104,9 @@ def create_app(settings: Settings | None = None, *,
 
     def build_openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
-            app.openapi_schema = openapi.build(app, settings, plans.accepted_scenario_types())
+            app.openapi_schema = openapi.build(
+                app, settings, plans.accepted_scenario_types(),
+                request_models=(UploadRequest, ProfileRequest, TerrainRequest))
         return app.openapi_schema
 
     app.openapi = build_openapi  # type: ignore[method-assign]

@@ -11,6 +11,7 @@ from typing import Any
 
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
+from pydantic import BaseModel
 
 from api.errors import PROBLEM_MEDIA_TYPE, Problem
 from api.settings import Settings
@@ -191,7 +192,10 @@ def example_job() -> dict[str, Any] | None:
     return doc
 
 
-def build(app: FastAPI, settings: Settings, scenario_types: tuple[str, ...]) -> dict[str, Any]:
+def build(app: FastAPI, settings: Settings, scenario_types: tuple[str, ...],
+          request_models: tuple[type[BaseModel], ...] = ()) -> dict[str, Any]:
+    """The OpenAPI document. ``request_models``: the bodies that routes parse themselves and
+    name by ``$ref`` (their schemas go into the components)."""
     from gcs_planner.scenario import Scenario
 
     schema = get_openapi(title=app.title, version=app.version, description=app.description,
@@ -211,6 +215,11 @@ def build(app: FastAPI, settings: Settings, scenario_types: tuple[str, ...]) -> 
             "properties": {"upload": {"$ref": "#/components/schemas/UploadResult"}}}],
         "description": "A failed upload: the problem and the recorded outcome.",
     }
+    for model in request_models:
+        body = model.model_json_schema(ref_template="#/components/schemas/{model}")
+        for name, part in body.pop("$defs", {}).items():
+            components.setdefault(name, part)  # the scenario's parts keep their caps
+        components.setdefault(model.__name__, body)
     for unused in ("HTTPValidationError", "ValidationError"):
         components.pop(unused, None)
     schema["components"]["securitySchemes"] = {

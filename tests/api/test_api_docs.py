@@ -4,6 +4,7 @@ examples)."""
 
 from __future__ import annotations
 
+import json
 import re
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -156,3 +157,15 @@ def test_the_operation_reader_takes_shared_methods_and_leaves_queries_out() -> N
     assert documented_operations(rows) == {
         ("GET", "/plan/{}/mission"), ("HEAD", "/plan/{}/mission"), ("GET", "/docs"),
         ("GET", "/redoc"), ("POST", "/plan/{}/upload")}
+
+
+def test_every_schema_the_openapi_document_refers_to_is_in_it(client: Any) -> None:
+    schema = client.get("/openapi.json").json()
+    text = json.dumps(schema)
+    referred = set(re.findall(r'"#/components/schemas/([^"]+)"', text))
+    assert referred - set(schema["components"]["schemas"]) == set()
+    # a request body parsed by its route is described by its model
+    upload = schema["paths"]["/plan/{job_id}/upload"]["post"]["requestBody"]
+    assert upload["content"]["application/json"]["schema"] == {
+        "$ref": "#/components/schemas/UploadRequest"}
+    assert "endpoint" in schema["components"]["schemas"]["UploadRequest"]["properties"]
