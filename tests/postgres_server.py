@@ -16,13 +16,14 @@ import os
 import pwd
 import re
 import shutil
-import socket
 import stat
 import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+from gcs_planner.net import free_port
 
 #: What to install when the server is missing (CI's .ci/run does it).
 MISSING = ("PostgreSQL's server binaries (pg_ctl, initdb) were not found: install Debian's "
@@ -44,12 +45,6 @@ def find_pg_ctl() -> str | None:
 
     candidates = sorted(glob.glob("/usr/lib/postgresql/*/bin/pg_ctl"), key=version)
     return candidates[-1] if candidates else None
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 def _server_user() -> pwd.struct_passwd:
@@ -77,7 +72,7 @@ class PostgresServer:
     def __init__(self, pg_ctl: str) -> None:
         self.pg_ctl = pg_ctl
         self.base = Path(tempfile.mkdtemp(prefix="gcs-planner-pg-"))
-        self.port = _free_port()
+        self.port = free_port()
         self.user = "postgres"  # the database superuser initdb makes (--username)
         self._databases = 0
         self._executor: Any = None

@@ -27,6 +27,7 @@ from types import TracebackType
 
 from gcs_planner.errors import LinkError, TransferError, TransferTimeout
 from gcs_planner.geo import GeoPoint
+from gcs_planner.net import free_port
 
 #: Where the binary lies relative to a checkout: ``../shared/sitl/arducopter`` beside it.
 RELATIVE_BINARY = Path("shared") / "sitl" / "arducopter"
@@ -51,13 +52,6 @@ def find_binary(repository: Path) -> Path | None:
         if path.is_file() and os.access(path, os.X_OK):
             return path
     return None
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
 
 
 def _udp_port_free(port: int) -> bool:
@@ -120,7 +114,7 @@ class Sitl:
             self.workdir = Path(tempfile.mkdtemp(prefix="gcs-sitl-"))
         self.workdir.mkdir(parents=True, exist_ok=True)
         if self.port is None:
-            self.port = _free_udp_port()
+            self.port = free_port(socket.SOCK_DGRAM)
         if self.instance is None:
             candidates = list(range(20, 400))
             random.Random(os.getpid() ^ self.port).shuffle(candidates)

@@ -7,7 +7,6 @@ import contextlib
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -22,16 +21,11 @@ import httpx
 from fastapi.testclient import TestClient as TestClient  # re-exported for the tests
 
 from api.records import FINAL_STATES
+from gcs_planner.net import free_port as free_port  # re-exported for the tests
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 SCENARIOS = ROOT / "scenarios"
-
-
-def free_port(kind: int = socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 def small_scenario(name: str = "fake", **planner: Any) -> dict[str, Any]:

@@ -20,6 +20,7 @@ from gcs_planner.mavlink import MockAutopilot, compare_items, upload_mission
 from gcs_planner.mavlink.firmware import storage_model
 from gcs_planner.mission import build_mission
 from gcs_planner.mission.items import FIELDS, MissionItem
+from gcs_planner.net import free_port
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
@@ -28,13 +29,6 @@ from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
 from mavsdk.plugins.mission_raw_server import MissionRawServer  # noqa: E402
 
 pytestmark = pytest.mark.network
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-    return port
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -61,7 +55,7 @@ def same(ours: MissionItem, theirs: Any) -> list[str]:
 def test_mavsdk_mission_raw_server_receives_every_field_of_every_item_exactly() -> None:
     mission = build_mission(make_result(straight_path(12), autopilot="px4", speed_m_s=7.5,
                                         end="land"))
-    port = free_udp_port()
+    port = free_port(socket.SOCK_DGRAM)
     received: dict[str, Any] = {}
     got = threading.Event()
 
@@ -90,7 +84,7 @@ def test_mavsdk_mission_raw_downloads_a_mission_from_our_mock_and_uploads_to_it(
         flavour: str) -> None:
     mission = build_mission(make_result(straight_path(6), autopilot=flavour))
     assert mission.home is not None
-    port = free_udp_port()
+    port = free_port(socket.SOCK_DGRAM)
     with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as sdk:
         assert sdk.add_any_connection(f"udpin://127.0.0.1:{port}").name == "SUCCESS"
         with MockAutopilot(f"udpout:127.0.0.1:{port}", flavour=flavour,  # type: ignore[arg-type]

@@ -26,15 +26,9 @@ from gcs_planner.mavlink import (
 from gcs_planner.mavlink.firmware import ARDUPILOT
 from gcs_planner.mission import build_mission
 from gcs_planner.mission.items import Mission, MissionItem
+from gcs_planner.net import free_port
 
 pytestmark = pytest.mark.network
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-    return port
 
 
 def start_of(mission: Mission) -> GeoPoint:
@@ -160,14 +154,12 @@ def test_a_refusal_of_the_count_leaves_the_previous_mission_untouched() -> None:
 @pytest.mark.timeout(60)
 def test_a_dead_endpoint_fails_after_the_stall_timeout_with_a_clear_message() -> None:
     with pytest.raises(TransferTimeout, match=r"no autopilot heartbeat on udpout:.* within 0\.5 s"):
-        upload_mission(f"udpout:127.0.0.1:{free_udp_port()}", build_mission(make_result()),
-                       stall_timeout_s=0.5)
+        upload_mission(f"udpout:127.0.0.1:{free_port(socket.SOCK_DGRAM)}",
+                       build_mission(make_result()), stall_timeout_s=0.5)
 
 
 def test_a_refused_tcp_endpoint_is_a_link_error() -> None:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
+    port = free_port()
     with pytest.raises(LinkError, match="cannot open tcp"):
         upload_mission(f"tcp:127.0.0.1:{port}", build_mission(make_result()), timeout_s=0.2)
 
@@ -206,9 +198,7 @@ def test_fence_items_travel_with_their_mission_type_over_mavlink2() -> None:
 
 
 def test_tcp_transport_works_too() -> None:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
+    port = free_port()
     mission = build_mission(make_result(autopilot="px4"))
     with MockAutopilot(f"tcpin:127.0.0.1:{port}", flavour="px4") as mock:
         outcome = upload_mission(mock.endpoint, mission, verify=True)
