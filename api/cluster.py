@@ -25,21 +25,14 @@ import contextlib
 import json
 import logging
 import time
-import uuid
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from api.errors import (
-    ConflictError,
-    JobNotFoundError,
-    QueueFullError,
-    ServiceUnavailableError,
-)
+from api.errors import ConflictError, JobNotFoundError
 from api.jobs import JobEvent, JobManager, LiveJob
 from api.records import ACTIVE_STATES, FINAL_STATES
 from api.store import AsyncStore, JobRecord, JobStore
 from api.store_postgres import CHANNEL, Claim, Recovered
-from gcs_planner.scenario import Scenario
 
 log = logging.getLogger("gcs_planner.service")
 
@@ -95,6 +88,8 @@ class ClusteredJobManager(JobManager):
     PROGRESS_WRITE_S = 0.25
     #: Seconds a follower waits for a notification before it reads the store anyway.
     FOLLOW_POLL_S = 1.0
+    #: What JobManager.submit logs of where a new job waits.
+    _QUEUED_IN = " in the shared store"
 
     def __init__(self, settings: Any, store: AsyncStore, **kwargs: Any) -> None:
         super().__init__(settings, store, **kwargs)
@@ -143,24 +138,16 @@ class ClusteredJobManager(JobManager):
             if released:
                 log.info("released %d jobs to the other instances", len(released))
 
-    # -- admission ------------------------------------------------------------------------------
-    async def submit(self, scenario: Scenario) -> JobRecord:
-        if not self.started:
-            raise ServiceUnavailableError("not accepting jobs: the service is starting or stopping")
-        # max_queue bounds the jobs waiting in the whole store, whichever instance took them
-        waiting = await self.store.count_jobs(status="queued")
-        if waiting >= self.settings.max_queue + self.idle_workers():
-            raise QueueFullError(self.settings.retry_after_s)
-        created = time.time()
-        record = JobRecord(id=uuid.uuid4().hex, status="queued", created_at=created,
-                           updated_at=created, scenario=scenario.model_dump(mode="json"),
-                           scenario_name=scenario.name)
+    # -- admission (JobManager.submit; what differs is where jobs wait) --------------------------
+    async def _waiting_count(self) -> int:
+        """max_queue bounds the jobs waiting in the whole store, whichever instance took them."""
+        return await self.store.count_jobs(status="queued")
+
+    async def _enqueue(self, record: JobRecord) -> None:
+        """Write a new job to the store, unclaimed; the next free worker of any instance claims
+        it (this instance's are woken)."""
         await self.store.add_job(record)
         self._wake.set()
-        self.metrics.submitted.inc()
-        log.info("job %s queued (%s) in the shared store", record.id, record.scenario_name,
-                 extra={"job_id": record.id, "status": "queued"})
-        return record
 
     # -- claiming -------------------------------------------------------------------------------
     async def _next_job(self) -> LiveJob:

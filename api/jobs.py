@@ -53,6 +53,8 @@ class JobManager:
 
     #: Seconds between two retention sweeps.
     PRUNE_INTERVAL_S = 3600.0
+    #: What :meth:`submit` logs of where a new job waits (nothing: in this process's queue).
+    _QUEUED_IN = ""
 
     def __init__(self, settings: Settings, store: AsyncStore, *,
                  slot_factory: Callable[[int], PlannerSlot] | None = None,
@@ -168,16 +170,30 @@ class JobManager:
         return max(0, len(self.slots) - self.running_count())
 
     async def submit(self, scenario: Scenario) -> JobRecord:
+        """Admit ``scenario`` as a new queued job, or refuse it: the service is starting or
+        stopping, or the queue is full."""
         if not self.started:
             raise ServiceUnavailableError("not accepting jobs: the service is starting or stopping")
         # a job may wait only when no worker is idle; max_queue is how many may wait
-        if self.queued_count() >= self.settings.max_queue + self.idle_workers():
+        if await self._waiting_count() >= self.settings.max_queue + self.idle_workers():
             raise QueueFullError(self.settings.retry_after_s)
         now = time.time()
         record = JobRecord(
             id=uuid.uuid4().hex, status="queued", created_at=now, updated_at=now,
             scenario=scenario.model_dump(mode="json"), scenario_name=scenario.name,
         )
+        await self._enqueue(record)
+        self.metrics.submitted.inc()
+        log.info("job %s queued (%s)%s", record.id, record.scenario_name, self._QUEUED_IN,
+                 extra={"job_id": record.id, "status": "queued"})
+        return record
+
+    async def _waiting_count(self) -> int:
+        """How many jobs wait for a worker (what ``max_queue`` bounds): those queued here."""
+        return self.queued_count()
+
+    async def _enqueue(self, record: JobRecord) -> None:
+        """Write a new job to the store and queue it for this process's workers."""
         live = LiveJob(record)
         self._live[record.id] = live  # counted before the write, so concurrent posts see it
         try:
@@ -186,10 +202,6 @@ class JobManager:
             self._live.pop(record.id, None)
             raise
         self._queue.put_nowait(record.id)
-        self.metrics.submitted.inc()
-        log.info("job %s queued (%s)", record.id, record.scenario_name,
-                 extra={"job_id": record.id, "status": "queued"})
-        return record
 
     # -- running --------------------------------------------------------------------------------
     async def _next_job(self) -> LiveJob:
