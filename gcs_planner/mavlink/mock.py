@@ -41,13 +41,13 @@ import threading
 import time
 from collections import Counter
 from dataclasses import dataclass, field
-from types import TracebackType
 from typing import Literal
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_planner.errors import LinkError
 from gcs_planner.geo import GeoPoint, to_e7
+from gcs_planner.mavlink.background import BackgroundLoop
 from gcs_planner.mavlink.firmware import ARDUPILOT, storage_model
 from gcs_planner.mavlink.link import PymavlinkLink, parse_endpoint
 from gcs_planner.mavlink.wire import (
@@ -167,10 +167,12 @@ class _Receiving:
         return self.first + len(self.items)
 
 
-class MockAutopilot:
+class MockAutopilot(BackgroundLoop):
     """An in-process vehicle on ``listen`` (a pymavlink URL; ``udpin:127.0.0.1:0`` picks a free
     port). Use as a context manager, or ``start()`` / ``stop()``; ``endpoint`` is the URL a
     ground station connects to."""
+
+    THREAD_NAME = "mock-autopilot"
 
     def __init__(self, listen: str = "udpin:127.0.0.1:0", *, flavour: Flavour = "px4",
                  faults: Faults | None = None, system: int = 1, component: int = 1,
@@ -179,6 +181,7 @@ class MockAutopilot:
                  home: GeoPoint | None = None, capacity: int = 1000) -> None:
         if flavour not in ("ardupilot", "px4"):
             raise ValueError(f"flavour must be 'ardupilot' or 'px4', got {flavour!r}")
+        super().__init__()
         parsed = parse_endpoint(listen)
         self.scheme, self.host = parsed.scheme, parsed.host
         self.listen = listen
@@ -206,37 +209,19 @@ class MockAutopilot:
         self._outbound = FaultyChannel(f.loss if f.loss_out is None else f.loss_out,
                                        f.duplicate, f.reorder, f.delay_s, rng)
         self._lock = threading.RLock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._link: PymavlinkLink | None = None
         self._next_heartbeat = 0.0
 
-    # --- lifecycle ---
-    def start(self) -> MockAutopilot:
-        if self._thread is not None:
-            return self
+    # --- lifecycle (start, stop and the with block: BackgroundLoop's) ---
+    def _open(self) -> None:
         self._link = PymavlinkLink(self.listen, source_system=self.system,
                                    source_component=self.component)
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="mock-autopilot", daemon=True)
-        self._thread.start()
-        return self
+        self._stop.clear()  # a stopped mock may start again
 
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-            self._thread = None
+    def _close(self) -> None:
         if self._link is not None:
             self._link.close()
             self._link = None
-
-    def __enter__(self) -> MockAutopilot:
-        return self.start()
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.stop()
 
     @property
     def port(self) -> int:

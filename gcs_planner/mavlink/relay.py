@@ -19,10 +19,10 @@ import itertools
 import random
 import selectors
 import socket
-import threading
 import time
 from dataclasses import dataclass
-from types import TracebackType
+
+from gcs_planner.mavlink.background import BackgroundLoop
 
 
 @dataclass
@@ -31,8 +31,10 @@ class RelayStats:
     dropped: int = 0
 
 
-class LossyRelay:
+class LossyRelay(BackgroundLoop):
     """Forward UDP datagrams ground station <-> vehicle with loss, delay and jitter."""
+
+    THREAD_NAME = "lossy-relay"
 
     def __init__(self, *, vehicle: tuple[str, int] | None = None, loss: float = 0.0,
                  loss_up: float | None = None, loss_down: float | None = None,
@@ -43,6 +45,7 @@ class LossyRelay:
                 raise ValueError(f"{name} must be a probability in [0, 1], got {value}")
         if delay_s < 0 or jitter_s < 0:
             raise ValueError("delay_s and jitter_s must be >= 0")
+        super().__init__()
         self.loss_up = loss if loss_up is None else loss_up        # ground station -> vehicle
         self.loss_down = loss if loss_down is None else loss_down  # vehicle -> ground station
         self.delay_s, self.jitter_s = delay_s, jitter_s
@@ -57,8 +60,6 @@ class LossyRelay:
         self._gcs_addr: tuple[str, int] | None = None
         self._queue: list[tuple[float, int, socket.socket, bytes, tuple[str, int]]] = []
         self._order = itertools.count()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
 
     @property
     def endpoint(self) -> str:
@@ -71,26 +72,10 @@ class LossyRelay:
         port: int = self._vehicle_sock.getsockname()[1]
         return port
 
-    def start(self) -> LossyRelay:
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="lossy-relay", daemon=True)
-            self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-            self._thread = None
+    # start, stop and the with block: BackgroundLoop's
+    def _close(self) -> None:
         self._gcs_sock.close()
         self._vehicle_sock.close()
-
-    def __enter__(self) -> LossyRelay:
-        return self.start()
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.stop()
 
     def _delay(self) -> float:
         jitter = self.rng.gauss(0.0, self.jitter_s) if self.jitter_s else 0.0
