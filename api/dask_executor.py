@@ -37,7 +37,14 @@ from collections.abc import Callable
 from typing import Any
 
 from api.settings import Settings
-from api.worker import Outcome, confined_terrain, outcome_of, plan_job, resolve_function
+from api.worker import (
+    Outcome,
+    confined_terrain,
+    outcome_of,
+    plan_job,
+    prepare_planner,
+    resolve_function,
+)
 from gcs_planner.cluster import cluster_error, connect, import_distributed, scheduler_address
 from gcs_planner.errors import ClusterError
 
@@ -58,7 +65,9 @@ def stop_event_name(job_id: str) -> str:
 
 @functools.lru_cache(maxsize=8)
 def _planner(plan_function: str) -> Callable[..., Any]:
-    return resolve_function(plan_function)
+    plan = resolve_function(plan_function)
+    prepare_planner(plan)  # once per Dask worker process and planner
+    return plan
 
 
 def plan_on_worker(job_id: str, scenario_doc: dict[str, Any], plan_function: str,

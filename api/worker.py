@@ -66,6 +66,18 @@ def confined_terrain(terrain_dir: str | None) -> Any:
     return TerrainFiles(None if terrain_dir is None else Path(terrain_dir), confined=True)
 
 
+def prepare_planner(plan: Callable[..., Any]) -> None:
+    """Call the plan function's ``prepare()`` when it has one (the library's
+    :func:`gcs_planner.planners.prepare_process`: numba's kernels and scipy's imports, once per
+    process); a failure there is left for the first job to meet and report."""
+    prepare = getattr(plan, "prepare", None)
+    if callable(prepare):
+        try:
+            prepare()
+        except Exception:
+            log.warning("the planner's prepare() failed", exc_info=True)
+
+
 def worker_main(conn: Connection, stop: Any, plan_function: str, nice: int,
                 progress_interval_s: float, terrain_dir: str | None = None) -> None:
     """Entry point of a worker process."""
@@ -83,6 +95,7 @@ def worker_main(conn: Connection, stop: Any, plan_function: str, nice: int,
         conn.send(("broken", f"cannot load the planner {plan_function}: {exc}"))
         return
     conn.send(("ready", os.getpid()))
+    prepare_planner(plan)  # while no job has come yet: the first one does not pay for it
     parent = os.getppid()
     while True:
         try:

@@ -5,6 +5,7 @@ termination (:func:`~gcs_planner.planners.base.run`) and reports the result."""
 
 from __future__ import annotations
 
+import importlib
 import time
 
 import numpy as np
@@ -105,6 +106,20 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
     )
 
 
+def prepare_process() -> None:
+    """Load, once per process, what a first plan would otherwise pay for: the compiled kernels
+    (outside a plan's clock anyway) and the scipy modules of the free-space analysis that a
+    crowded start or goal needs (about 0.4 s of imports, inside that plan's clock and budget).
+    A long-lived worker calls it while it waits for its first job (``plan.prepare``)."""
+    load_kernels()
+    for module in ("scipy.ndimage", "scipy.sparse.csgraph"):  # fixed_points.space, .detour
+        importlib.import_module(module)
+
+
+#: A plan function may offer ``prepare()``: the service's workers call it once they are up.
+plan.prepare = prepare_process  # type: ignore[attr-defined]
+
+
 def _run_report(algorithm: Algorithm, outcome: RunOutcome, route_s: float,
                 total_s: float) -> dict[str, object]:
     if algorithm.run_report is None:
@@ -116,4 +131,4 @@ def _run_report(algorithm: Algorithm, outcome: RunOutcome, route_s: float,
 
 
 __all__ = ["ALGORITHMS", "Algorithm", "PathOptimizer", "Population", "get_algorithm", "legwise",
-           "plan", "register"]
+           "plan", "prepare_process", "register"]
