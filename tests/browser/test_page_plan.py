@@ -19,6 +19,11 @@ pytestmark = [needs_chromium, pytest.mark.network, pytest.mark.slow]
 
 
 
+#: Generations and population of the plan the page follows live: about a second and a half of
+#: planning here (paper-60's 2000 x 200 takes about 10 s).
+LIVE_PLAN = {"generations": "300", "population": "200"}
+
+
 def plan_to_the_end(page: Page) -> None:
     page.click("#plan-button")
     expect(page.locator("body")).to_have_attribute("data-job", re.compile("^done-"),
@@ -35,6 +40,12 @@ def test_paper_30_is_planned_live_drawn_exported_and_uploaded_from_the_page(
     expect(page.locator(".mk-goal")).to_have_count(1)
     expect(page.locator("img.terrain-image")).to_have_count(1)
 
+    # a plan that lasts long enough for the page to follow it live (seconds, not milliseconds:
+    # a prepared worker plans paper-30's own 100 x 10 in 20 ms, before the page subscribes)
+    for field, value in LIVE_PLAN.items():
+        box = page.locator(f"input[data-pointer='/planner/{field}']")
+        box.fill(value)
+        box.press("Tab")
     page.click("#plan-button")
     # live: progress updates arrive over the event stream, each drawing the best path so far
     expect(page.locator("#progress-count")).to_have_attribute("data-count", AT_LEAST_3,
