@@ -163,3 +163,11 @@ def open_scenario(page: Page, service: ServiceProcess, name: str) -> None:
     """The page with a committed scenario open and its terrain drawn."""
     open_page(page, service, f"#scenario={name}")
     page.locator("#map[data-terrain]").wait_for()
+
+
+def set_planner_fields(page: Page, values: dict[str, str]) -> None:
+    """Type each planner setting (``generations``, ``population``, ...) into its form field."""
+    for name, value in values.items():
+        box = page.locator(f"input[data-pointer='/planner/{name}']")
+        box.fill(value)
+        box.press("Tab")

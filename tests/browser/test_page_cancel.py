@@ -8,7 +8,15 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
-from page_helpers import AT_LEAST_3, Recorder, api_job, job_id, needs_chromium, open_scenario
+from page_helpers import (
+    AT_LEAST_3,
+    Recorder,
+    api_job,
+    job_id,
+    needs_chromium,
+    open_scenario,
+    set_planner_fields,
+)
 from playwright.sync_api import Page, expect
 
 pytestmark = [needs_chromium, pytest.mark.network, pytest.mark.slow]
@@ -22,10 +30,7 @@ SERVICE_SETTINGS = {"max_generations": LONG_GENERATIONS, "progress_interval_s": 
 def test_a_long_plan_is_cancelled_from_the_page_and_keeps_its_best_path(
         page: Page, service: Any, recorder: Recorder) -> None:
     open_scenario(page, service, "paper-60")
-    for field, value in (("generations", str(LONG_GENERATIONS)), ("population", "200")):
-        box = page.locator(f"input[data-pointer='/planner/{field}']")
-        box.fill(value)
-        box.press("Tab")
+    set_planner_fields(page, {"generations": str(LONG_GENERATIONS), "population": "200"})
     page.click("#plan-button")
     expect(page.locator("#progress-count")).to_have_attribute("data-count", AT_LEAST_3,
                                                                timeout=60_000)

@@ -12,12 +12,18 @@ from typing import Any
 
 import httpx
 import pytest
-from page_helpers import AT_LEAST_3, Recorder, api_job, job_id, needs_chromium, open_scenario
+from page_helpers import (
+    AT_LEAST_3,
+    Recorder,
+    api_job,
+    job_id,
+    needs_chromium,
+    open_scenario,
+    set_planner_fields,
+)
 from playwright.sync_api import Page, expect
 
 pytestmark = [needs_chromium, pytest.mark.network, pytest.mark.slow]
-
-
 
 #: Generations and population of the plan the page follows live: about a second and a half of
 #: planning here (paper-60's 2000 x 200 takes about 10 s).
@@ -42,10 +48,7 @@ def test_paper_30_is_planned_live_drawn_exported_and_uploaded_from_the_page(
 
     # a plan that lasts long enough for the page to follow it live (seconds, not milliseconds:
     # a prepared worker plans paper-30's own 100 x 10 in 20 ms, before the page subscribes)
-    for field, value in LIVE_PLAN.items():
-        box = page.locator(f"input[data-pointer='/planner/{field}']")
-        box.fill(value)
-        box.press("Tab")
+    set_planner_fields(page, LIVE_PLAN)
     page.click("#plan-button")
     # live: progress updates arrive over the event stream, each drawing the best path so far
     expect(page.locator("#progress-count")).to_have_attribute("data-count", AT_LEAST_3,
