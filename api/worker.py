@@ -95,8 +95,8 @@ def worker_main(conn: Connection, stop: Any, plan_function: str, nice: int,
         conn.send(("broken", f"cannot load the planner {plan_function}: {exc}"))
         return
     conn.send(("ready", os.getpid()))
+    parent = os.getppid()  # before preparing: a service gone meanwhile is still noticed
     prepare_planner(plan)  # while no job has come yet: the first one does not pay for it
-    parent = os.getppid()
     while True:
         try:
             message = conn.recv()
