@@ -19,13 +19,13 @@ from gcs_planner.errors import ClusterError
 AHEAD_PER_THREAD = 2
 
 
-def warm_worker() -> str:
+def warm_worker() -> float:
     """Compile (or load from numba's cache) the planners' kernels in a worker, once, before it
-    plans (as the local runner does before its pool starts)."""
-    from gcs_planner.planners.separate_jade import warm_up
+    plans (as the local runner does before its pool starts); the seconds it took. Once per
+    worker process (``load_kernels``): its runs' own call is then free."""
+    from gcs_planner.planners.separate_jade import load_kernels
 
-    seconds, cache = warm_up()
-    return f"{seconds:.1f} s {cache}"
+    return load_kernels()
 
 
 def run_on_cluster(payloads: Iterable[dict[str, Any]],

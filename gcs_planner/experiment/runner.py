@@ -212,9 +212,9 @@ def _run_here(pending: Sequence[Task], n_workers: int,
     """Run ``pending`` on this machine: in this process, or on a pool of ``n_workers``."""
     with single_threaded_blas():  # the spawned workers inherit it
         if pending:  # compile (or load) the kernels once, before workers need them
-            from gcs_planner.planners.separate_jade import warm_up
+            from gcs_planner.planners.separate_jade import load_kernels
 
-            warm_up()
+            load_kernels()  # once per process: run_task's own call here is then free
         if n_workers == 1 or len(pending) <= 1:
             for task in pending:
                 store(run_task(payload_of(task)))
